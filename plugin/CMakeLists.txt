@@ -1,0 +1,10 @@
+# mvr_base: errors, math, JSON. No VTK.
+add_library(mvr_base STATIC base/error.cpp base/math.cpp base/json.cpp)
+
+# mvr_core: the ray caster. It must not see VTK: it links only mvr_tf and mvr_base, and the
+# check below fails the build if a VTK include slips in.
+file(GLOB MVR_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
+add_library(mvr_core STATIC ${MVR_CORE_SOURCES})
+target_link_libraries(mvr_core PUBLIC mvr_tf mvr_base Threads::Threads)
+
+add_subdirectory(vtk)

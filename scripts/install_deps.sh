@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Installs every Debian package mvr needs to build, render and test.
+# Idempotent and non-interactive: packages already present are skipped.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake pkg-config git
+  # rendering and VTK adapter (VTK 9.1; X only, so tests run under Xvfb)
+  libvtk9-dev xvfb xauth
+  # image stacks (PNG/TIFF/BMP slices) and PNG output
+  libopencv-imgcodecs-dev libopencv-imgproc-dev libopencv-core-dev
+  # .nii.gz and gzip-encoded NRRD
+  zlib1g-dev
+  # tests
+  libgtest-dev
+  # the viewer (GLFW + Dear ImGui)
+  libglfw3-dev libimgui-dev
+  # real medical files used by the tests (NIfTI from nibabel, MR NIfTI + label maps from ITK)
+  python3-nibabel insighttoolkit5-examples
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "install_deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "install_deps: installing ${#missing[@]} packages: ${missing[*]}"
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "install_deps: done"

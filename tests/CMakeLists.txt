@@ -1,0 +1,30 @@
+include(GoogleTest)
+
+# Real files shipped by Debian packages (installed by scripts/install_deps.sh).
+set(MVR_ITK_DATA "/usr/share/doc/insighttoolkit5-examples/examples/Data")
+set(MVR_NIBABEL_DATA "/usr/lib/python3/dist-packages/nibabel/tests/data")
+
+add_library(mvr_testing INTERFACE)
+foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_scene mvr_vtk)
+  if(TARGET ${lib})
+    target_link_libraries(mvr_testing INTERFACE ${lib})
+  endif()
+endforeach()
+
+# One test executable per area: tests/<area>/*_test.cpp.
+set(MVR_TEST_AREAS base tf core loaders phantom scene vtk cli)
+foreach(area ${MVR_TEST_AREAS})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
+  if(NOT srcs)
+    continue()
+  endif()
+  add_executable(test_${area} ${srcs} ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
+  target_link_libraries(test_${area} PRIVATE mvr_testing GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${area} PRIVATE
+    MVR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MVR_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    MVR_ITK_DATA="${MVR_ITK_DATA}"
+    MVR_NIBABEL_DATA="${MVR_NIBABEL_DATA}")
+  gtest_discover_tests(test_${area} DISCOVERY_MODE PRE_TEST
+    WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} PROPERTIES LABELS ${area} TIMEOUT 900)
+endforeach()
