@@ -1,7 +1,6 @@
 file(GLOB MVR_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(MVR_CLI_SOURCES)
   add_executable(mvr ${MVR_CLI_SOURCES})
-  target_link_libraries(mvr PRIVATE mvr_scene mvr_vtk ${OpenCV_LIBS})
-  vtk_module_autoinit(TARGETS mvr MODULES ${VTK_LIBRARIES})
+  target_link_libraries(mvr PRIVATE mvr_scene)
   set_target_properties(mvr PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 endif()

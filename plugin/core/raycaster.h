@@ -1,0 +1,88 @@
+// The CPU subspace multi-volume ray caster (DESIGN.md) and its double-precision reference.
+//
+// Every ray takes samples at the world positions t_k = k * ds (k integer, t from the camera),
+// shared by all volumes. Each volume's box is intersected once per ray in the volume's own
+// index space, giving a sample range [k_begin, k_end]. The ray is walked in subspaces of K
+// samples: each volume present in the subspace writes its classified samples into the slots
+// of a K-long sample array (combining where several volumes meet at one slot, by the overlap
+// mode), then the array is composited front to back with early ray termination. Subspaces
+// that no volume touches are jumped over.
+//
+// Sample k stands for the ray segment [(k - 1/2) ds, (k + 1/2) ds) clipped to the volume's
+// interval, so the first and last sample of a volume carry the partial length that lies in
+// the box: a homogeneous slab integrates exactly, whatever its alignment to the samples.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "plugin/core/camera.h"
+#include "plugin/core/image.h"
+#include "plugin/core/volume.h"
+
+namespace mvr {
+
+enum class OverlapMode { Sequential, Weighted, Extinction };
+const char* overlap_name(OverlapMode m);
+bool parse_overlap(const std::string& s, OverlapMode* out);
+
+struct RenderSettings {
+    int width = 512, height = 512;
+    double sample_distance = 1.0;  // ds, world units (mm)
+    int subspace_length = 32;      // K, samples per subspace
+    OverlapMode overlap = OverlapMode::Extinction;
+    double termination = 0.99;  // stop a ray when its opacity reaches this
+    int threads = 0;            // 0: all hardware threads
+    int lut_size = 4096;        // transfer-function table entries per volume
+};
+
+struct RenderStats {
+    uint64_t rays = 0;              // rays that hit at least one volume box
+    uint64_t samples = 0;           // classified samples taken (all volumes)
+    uint64_t subspaces = 0;         // subspaces sampled and composited
+    uint64_t subspaces_skipped = 0;  // subspaces jumped over (no volume touches them)
+    uint64_t terminated = 0;        // rays stopped early by opacity
+    double seconds = 0;
+    std::string str() const;
+};
+
+using RenderProgress = std::function<void(double fraction)>;
+
+// Optional per-pixel limit on t (world distance along the ray), e.g. from the depth of opaque
+// geometry in a VTK scene: samples beyond it are not taken. Row 0 at the top, like Image.
+struct DepthLimit {
+    const float* t_max = nullptr;  // width * height values, or nullptr for none
+};
+
+// Renders premultiplied linear RGBA (background transparent). Never throws for numerical
+// reasons: every output value is finite and in [0, 1].
+Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
+                 const RenderSettings& settings, RenderStats* stats = nullptr,
+                 DepthLimit depth = {}, const RenderProgress& progress = {});
+
+struct ReferenceSettings {
+    int refine = 8;  // ds_ref = settings.sample_distance / refine
+    bool early_termination = false;
+};
+
+// The reference: double precision, a finer step, the exact piecewise-linear transfer function
+// (no table), no subspaces, no early termination. Slow; for tests and error measurements.
+Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& camera,
+                       const RenderSettings& settings, const ReferenceSettings& ref = {},
+                       DepthLimit depth = {});
+
+// The sample range of one ray through one volume: samples k_begin..k_end (inclusive), with
+// the ray's interval [t_in, t_out]. Exposed for tests and the render plan.
+struct RayInterval {
+    int64_t k_begin = 0, k_end = -1;
+    double t_in = 0, t_out = -1;
+    bool empty() const { return k_end < k_begin; }
+};
+// Intersects a ray (world origin, unit direction) with a volume's index box, clipped to
+// [t_min, t_max]. Rays parallel to a face are handled without dividing by zero.
+RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
+                             Vec3 origin, Vec3 dir, double ds, double t_min, double t_max);
+
+}  // namespace mvr

@@ -1,0 +1,252 @@
+#include "plugin/vtk/vtkMvrSubspaceMapper.h"
+
+#include <vtk_glew.h>  // before any other GL header
+#include <vtkAlgorithm.h>
+#include <vtkCamera.h>
+#include <vtkImageData.h>
+#include <vtkMatrix4x4.h>
+#include <vtkMultiVolume.h>
+#include <vtkObjectFactory.h>
+#include <vtkOpenGLQuadHelper.h>
+#include <vtkOpenGLRenderWindow.h>
+#include <vtkOpenGLShaderCache.h>
+#include <vtkOpenGLState.h>
+#include <vtkRenderer.h>
+#include <vtkShaderProgram.h>
+#include <vtkTextureObject.h>
+#include <vtkVolume.h>
+#include <vtkVolumeProperty.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "plugin/base/error.h"
+#include "plugin/core/raycaster.h"
+#include "plugin/vtk/vtk_convert.h"
+
+namespace {
+
+// Draws the ray-cast image (premultiplied RGBA) over the viewport.
+const char* kImageFS = R"GLSL(//VTK::System::Dec
+//VTK::Output::Dec
+in vec2 texCoord;
+uniform sampler2D mvrImage;
+void main()
+{
+  gl_FragData[0] = texture(mvrImage, texCoord);
+}
+)GLSL";
+
+struct CachedGrid {
+    vtkMTimeType mtime = 0;
+    std::shared_ptr<const mvr::Grid> grid;
+};
+
+struct CachedMask {
+    vtkSmartPointer<vtkImageData> image;
+    vtkMTimeType mtime = 0;
+    std::shared_ptr<const std::vector<uint8_t>> mask;
+};
+
+}  // namespace
+
+struct vtkMvrSubspaceMapperInternals {
+    std::map<vtkImageData*, CachedGrid> grids;  // shared when several ports hold one image
+    std::map<int, CachedMask> masks;
+    std::unique_ptr<vtkOpenGLQuadHelper> quad;
+    vtkSmartPointer<vtkTextureObject> texture;
+    mvr::RenderStats stats;
+    bool warned_blend = false;
+};
+
+vtkStandardNewMacro(vtkMvrSubspaceMapper);
+
+vtkMvrSubspaceMapper::vtkMvrSubspaceMapper() : Internals(new vtkMvrSubspaceMapperInternals) {}
+
+vtkMvrSubspaceMapper::~vtkMvrSubspaceMapper() = default;
+
+void vtkMvrSubspaceMapper::PrintSelf(ostream& os, vtkIndent indent) {
+    this->Superclass::PrintSelf(os, indent);
+    os << indent << "OverlapMode: " << this->OverlapMode << "\n";
+    os << indent << "SubspaceLength: " << this->SubspaceLength << "\n";
+    os << indent << "TerminationOpacity: " << this->TerminationOpacity << "\n";
+    os << indent << "NumberOfThreads: " << this->NumberOfThreads << "\n";
+}
+
+void vtkMvrSubspaceMapper::SetMaskInputData(int port, vtkImageData* mask) {
+    if (!mask) {
+        this->Internals->masks.erase(port);
+    } else {
+        CachedMask& c = this->Internals->masks[port];
+        c.image = mask;
+        c.mtime = 0;
+        c.mask.reset();
+    }
+    this->Modified();
+}
+
+double vtkMvrSubspaceMapper::GetLastRenderSeconds() const { return this->Internals->stats.seconds; }
+
+vtkTypeUInt64 vtkMvrSubspaceMapper::GetLastSampleCount() const {
+    return this->Internals->stats.samples;
+}
+
+void vtkMvrSubspaceMapper::ReleaseGraphicsResources(vtkWindow* win) {
+    if (this->Internals->quad) {
+        this->Internals->quad->ReleaseGraphicsResources(win);
+        this->Internals->quad.reset();
+    }
+    if (this->Internals->texture) this->Internals->texture->ReleaseGraphicsResources(win);
+}
+
+void vtkMvrSubspaceMapper::Render(vtkRenderer* ren, vtkVolume* vol) {
+    // Nothing may unwind into VTK's render loop: report and draw nothing.
+    try {
+        this->RenderInternal(ren, vol);
+    } catch (const std::exception& e) {
+        vtkErrorMacro(<< "mvr: " << e.what());
+    }
+}
+
+void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
+    auto& in = *this->Internals;
+    vtkMultiVolume* multi = vtkMultiVolume::SafeDownCast(vol);
+    if (this->BlendMode != vtkVolumeMapper::COMPOSITE_BLEND && !in.warned_blend) {
+        vtkWarningMacro(<< "mvr renders composite blending only; blend mode ignored");
+        in.warned_blend = true;
+    }
+
+    std::vector<mvr::RenderVolume> volumes;
+    for (int port = 0; port < this->GetNumberOfInputPorts(); ++port) {
+        if (this->GetNumberOfInputConnections(port) < 1) continue;
+        vtkVolume* pv = multi ? multi->GetVolume(port) : (port == 0 ? vol : nullptr);
+        if (!pv || !pv->GetVisibility() || !pv->GetProperty()) continue;
+        vtkAlgorithm* alg = this->GetInputAlgorithm(port, 0);
+        if (alg) alg->Update();
+        auto* image = vtkImageData::SafeDownCast(this->GetInputDataObject(port, 0));
+        if (!image) throw mvr::Error("input on port " + std::to_string(port) + " is not vtkImageData");
+
+        CachedGrid& cg = in.grids[image];
+        if (!cg.grid || cg.mtime != image->GetMTime()) {
+            cg.grid = std::make_shared<mvr::Grid>(mvr::vtk::grid_from_vtk(image));
+            cg.mtime = image->GetMTime();
+        }
+        mvr::RenderVolume rv;
+        rv.name = "port " + std::to_string(port);
+        rv.grid = cg.grid;
+        rv.crop = mvr::IndexBox::whole(*cg.grid);
+        auto mit = in.masks.find(port);
+        if (mit != in.masks.end()) {
+            CachedMask& cm = mit->second;
+            if (!cm.mask || cm.mtime != cm.image->GetMTime()) {
+                mvr::Grid mg = mvr::vtk::grid_from_vtk(cm.image);
+                if (mg.type != mvr::ScalarType::UInt8 || mg.dims != cg.grid->dims)
+                    throw mvr::Error("mask on port " + std::to_string(port) +
+                                     " must be unsigned char with the input's dimensions");
+                cm.mask = mg.data;
+                cm.mtime = cm.image->GetMTime();
+            }
+            rv.mask = cm.mask;
+        }
+        vtkVolumeProperty* prop = pv->GetProperty();
+        rv.tf = mvr::vtk::tf_from_vtk(prop);
+        rv.interpolation = prop->GetInterpolationType() == VTK_NEAREST_INTERPOLATION
+                               ? mvr::Interpolation::Nearest
+                               : mvr::Interpolation::Linear;
+        rv.transform = mvr::vtk::mat_from_vtk(pv->GetMatrix());
+        volumes.push_back(std::move(rv));
+    }
+    // Drop grids no port uses any more.
+    for (auto it = in.grids.begin(); it != in.grids.end();) {
+        bool used = false;
+        for (const auto& v : volumes) used |= v.grid == it->second.grid;
+        it = used ? std::next(it) : in.grids.erase(it);
+    }
+    if (volumes.empty()) return;
+
+    int w = 0, h = 0, x0 = 0, y0 = 0;
+    ren->GetTiledSizeAndOrigin(&w, &h, &x0, &y0);
+    if (w < 1 || h < 1) return;
+    vtkCamera* vcam = ren->GetActiveCamera();
+    mvr::Camera cam = mvr::vtk::camera_from_vtk(vcam);
+
+    mvr::RenderSettings st;
+    st.width = w;
+    st.height = h;
+    st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : 1.0;
+    st.subspace_length = this->SubspaceLength;
+    st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
+    st.termination = this->TerminationOpacity;
+    st.threads = this->NumberOfThreads;
+
+    // Depth of the opaque geometry already drawn -> the farthest t each ray may reach.
+    std::vector<float> depth(static_cast<size_t>(w) * h);
+    glReadPixels(x0, y0, w, h, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data());
+    std::vector<float> tmax(depth.size(), std::numeric_limits<float>::infinity());
+    {
+        vtkMatrix4x4* proj = vcam->GetCompositeProjectionTransformMatrix(ren->GetTiledAspectRatio(), -1, 1);
+        bool ok = true;
+        mvr::Mat4 inv = mvr::inverse(mvr::vtk::mat_from_vtk(proj), &ok);
+        mvr::RayGenerator rays(cam, w, h);
+        for (int yb = 0; yb < h && ok; ++yb) {
+            int row = h - 1 - yb;  // mvr images are top-down
+            for (int x = 0; x < w; ++x) {
+                float d = depth[static_cast<size_t>(yb) * w + x];
+                if (!(d < 1.0f)) continue;
+                mvr::Vec3 ndc{2.0 * (x + 0.5) / w - 1.0, 2.0 * (yb + 0.5) / h - 1.0, 2.0 * d - 1.0};
+                mvr::Vec3 p = inv.point(ndc);
+                mvr::Ray r = rays.pixel_ray(x, row);
+                tmax[static_cast<size_t>(row) * w + x] = static_cast<float>(std::max(0.0, mvr::dot(p - r.origin, r.dir)));
+            }
+        }
+    }
+    mvr::Image img = mvr::render_cpu(volumes, cam, st, &in.stats, {tmax.data()});
+
+    std::vector<float> bottom_up(img.rgba.size());
+    for (int y = 0; y < h; ++y)
+        std::copy_n(img.pixel(0, h - 1 - y), static_cast<size_t>(w) * 4,
+                    &bottom_up[static_cast<size_t>(y) * w * 4]);
+    this->DrawImage(ren, bottom_up.data(), w, h);
+}
+
+void vtkMvrSubspaceMapper::DrawImage(vtkRenderer* ren, const float* rgba, int w, int h) {
+    auto* win = vtkOpenGLRenderWindow::SafeDownCast(ren->GetRenderWindow());
+    if (!win) throw mvr::Error("render window is not an OpenGL window");
+    auto& in = *this->Internals;
+    if (!in.texture) {
+        in.texture = vtkSmartPointer<vtkTextureObject>::New();
+    }
+    in.texture->SetContext(win);
+    if (in.texture->GetWidth() != static_cast<unsigned>(w) ||
+        in.texture->GetHeight() != static_cast<unsigned>(h)) {
+        in.texture->ReleaseGraphicsResources(win);
+        in.texture->SetContext(win);
+    }
+    in.texture->Create2DFromRaw(w, h, 4, VTK_FLOAT, const_cast<float*>(rgba));
+    in.texture->SetMinificationFilter(vtkTextureObject::Nearest);
+    in.texture->SetMagnificationFilter(vtkTextureObject::Nearest);
+
+    if (!in.quad) {
+        in.quad = std::make_unique<vtkOpenGLQuadHelper>(win, nullptr, kImageFS, "");
+    } else {
+        win->GetShaderCache()->ReadyShaderProgram(in.quad->Program);
+    }
+    if (!in.quad->Program || !in.quad->Program->GetCompiled())
+        throw mvr::Error("could not compile the image-drawing shader");
+
+    vtkOpenGLState* gs = win->GetState();
+    vtkOpenGLState::ScopedglEnableDisable blend(gs, GL_BLEND);
+    vtkOpenGLState::ScopedglEnableDisable depth(gs, GL_DEPTH_TEST);
+    vtkOpenGLState::ScopedglBlendFuncSeparate func(gs);
+    vtkOpenGLState::ScopedglDepthMask mask(gs);
+    gs->vtkglEnable(GL_BLEND);
+    gs->vtkglDisable(GL_DEPTH_TEST);
+    gs->vtkglDepthMask(GL_FALSE);
+    // Premultiplied colour over what is in the framebuffer.
+    gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    in.texture->Activate();
+    in.quad->Program->SetUniformi("mvrImage", in.texture->GetTextureUnit());
+    in.quad->Render();
+    in.texture->Deactivate();
+}

@@ -1,0 +1,111 @@
+/**
+ * @class   vtkMvrSubspaceMapper
+ * @brief   Subspace multi-volume ray casting (mvr) as a drop-in for vtkGPUVolumeRayCastMapper.
+ *
+ * Renders a vtkVolume, or a vtkMultiVolume with one vtkImageData per input port (no limit of
+ * 10 ports), with mvr's subspace ray caster: one set of sample positions shared by all
+ * volumes, each volume intersected in its own index space, co-located samples combined by the
+ * overlap mode (sequential, weighted or extinction), front-to-back compositing with early ray
+ * termination. Each port's vtkVolumeProperty gives colour, scalar opacity, unit distance and
+ * interpolation; each port's vtkVolume matrix places its data. The result is drawn into the
+ * VTK render window over what is there, and rays stop at the depth of opaque geometry drawn
+ * before, so geometry in front hides the volume.
+ *
+ * Because vtkMultiVolume requires a vtkGPUVolumeRayCastMapper, an existing scene switches to
+ * mvr by replacing vtkGPUVolumeRayCastMapper::New() with vtkMvrSubspaceMapper::New().
+ *
+ * The CPU backend renders on the host threads; SampleDistance (world units) is the step.
+ * AutoAdjustSampleDistances, cropping, clipping planes, shading, gradient opacity, blend modes
+ * other than composite and multi-component data are not supported and are ignored (a warning
+ * is logged once for the ones that change the picture).
+ */
+#ifndef vtkMvrSubspaceMapper_h
+#define vtkMvrSubspaceMapper_h
+
+#include <vtkGPUVolumeRayCastMapper.h>
+#include <vtkSmartPointer.h>
+
+#include <map>
+#include <memory>
+
+class vtkImageData;
+class vtkOpenGLQuadHelper;
+class vtkTextureObject;
+
+struct vtkMvrSubspaceMapperInternals;
+
+class vtkMvrSubspaceMapper : public vtkGPUVolumeRayCastMapper {
+public:
+    static vtkMvrSubspaceMapper* New();
+    vtkTypeMacro(vtkMvrSubspaceMapper, vtkGPUVolumeRayCastMapper);
+    void PrintSelf(ostream& os, vtkIndent indent) override;
+
+    enum OverlapModes { Sequential = 0, Weighted = 1, Extinction = 2 };
+
+    ///@{
+    /// How samples of several volumes at one point combine (default Extinction).
+    vtkSetClampMacro(OverlapMode, int, Sequential, Extinction);
+    vtkGetMacro(OverlapMode, int);
+    ///@}
+
+    ///@{
+    /// Samples per subspace, K (default 32).
+    vtkSetClampMacro(SubspaceLength, int, 1, 4096);
+    vtkGetMacro(SubspaceLength, int);
+    ///@}
+
+    ///@{
+    /// Opacity at which a ray stops (default 0.99).
+    vtkSetClampMacro(TerminationOpacity, double, 0.0, 1.0);
+    vtkGetMacro(TerminationOpacity, double);
+    ///@}
+
+    ///@{
+    /// Host threads for the CPU backend; 0 = all (default).
+    vtkSetClampMacro(NumberOfThreads, int, 0, 1024);
+    vtkGetMacro(NumberOfThreads, int);
+    ///@}
+
+    /**
+     * A mask for the volume on `port`: unsigned char, the same dimensions as that port's
+     * input, 0..255 = the fraction of each voxel that belongs to the volume. The opacity of a
+     * sample is the transfer function's times the interpolated mask (no dark fringe at label
+     * boundaries). nullptr removes it.
+     */
+    void SetMaskInputData(int port, vtkImageData* mask);
+
+    /// Seconds and samples of the last render.
+    double GetLastRenderSeconds() const;
+    vtkTypeUInt64 GetLastSampleCount() const;
+
+    /// \warning INTERNAL METHOD - called by vtkVolume / vtkMultiVolume.
+    void Render(vtkRenderer* ren, vtkVolume* vol) override;
+    void ReleaseGraphicsResources(vtkWindow* win) override;
+
+    // Required by vtkGPUVolumeRayCastMapper; mvr keeps data at full resolution.
+    void GetReductionRatio(double ratio[3]) override { ratio[0] = ratio[1] = ratio[2] = 1.0; }
+
+protected:
+    vtkMvrSubspaceMapper();
+    ~vtkMvrSubspaceMapper() override;
+
+    // The AMR entry points of the base class are not used.
+    void PreRender(vtkRenderer*, vtkVolume*, double[6], double[2], int, unsigned int) override {}
+    void RenderBlock(vtkRenderer*, vtkVolume*, unsigned int) override {}
+    void PostRender(vtkRenderer*, int) override {}
+
+    int OverlapMode = Extinction;
+    int SubspaceLength = 32;
+    double TerminationOpacity = 0.99;
+    int NumberOfThreads = 0;
+
+private:
+    vtkMvrSubspaceMapper(const vtkMvrSubspaceMapper&) = delete;
+    void operator=(const vtkMvrSubspaceMapper&) = delete;
+    void RenderInternal(vtkRenderer* ren, vtkVolume* vol);
+    void DrawImage(vtkRenderer* ren, const float* rgba_bottom_up, int w, int h);
+
+    std::unique_ptr<vtkMvrSubspaceMapperInternals> Internals;
+};
+
+#endif

@@ -1,0 +1,245 @@
+// vtkMvrSubspaceMapper inside VTK: the same pixels as mvr's own render, as a drop-in for a
+// plain vtkVolume and for vtkMultiVolume, hidden by opaque geometry in front.
+#include <gtest/gtest.h>
+#include <vtkActor.h>
+#include <vtkCallbackCommand.h>
+#include <vtkCamera.h>
+#include <vtkCubeSource.h>
+#include <vtkImageData.h>
+#include <vtkMultiVolume.h>
+#include <vtkNew.h>
+#include <vtkPolyDataMapper.h>
+#include <vtkProperty.h>
+#include <vtkRenderWindow.h>
+#include <vtkRenderer.h>
+#include <vtkUnsignedCharArray.h>
+#include <vtkVolume.h>
+#include <vtkVolumeProperty.h>
+#include <vtkWindowToImageFilter.h>
+#include <vtkPointData.h>
+#include <vtkOutputWindow.h>
+
+#include "plugin/vtk/vtkMvrSubspaceMapper.h"
+#include "plugin/vtk/vtk_convert.h"
+#include "plugin/vtk/vtk_scene.h"
+#include "ui/scene/scene.h"
+
+using namespace mvr;
+
+namespace {
+
+// Counts VTK errors and warnings (VTK only logs shader errors; tests must look).
+class ErrorCounter : public vtkOutputWindow {
+public:
+    static ErrorCounter* New();
+    vtkTypeMacro(ErrorCounter, vtkOutputWindow);
+    void DisplayErrorText(const char* t) override {
+        ++errors;
+        last = t;
+        std::fprintf(stderr, "VTK error: %s\n", t);
+    }
+    void DisplayWarningText(const char* t) override {
+        ++warnings;
+        std::fprintf(stderr, "VTK warning: %s\n", t);
+    }
+    int errors = 0, warnings = 0;
+    std::string last;
+};
+vtkStandardNewMacro(ErrorCounter);
+
+struct Window {
+    vtkNew<vtkRenderWindow> win;
+    vtkNew<vtkRenderer> ren;
+    Window(int w, int h) {
+        win->SetOffScreenRendering(1);
+        win->SetSize(w, h);
+        win->SetMultiSamples(0);
+        ren->SetBackground(0, 0, 0);
+        win->AddRenderer(ren);
+    }
+    // The framebuffer as an opaque linear image, row 0 at the top.
+    Image grab() {
+        win->Render();
+        vtkNew<vtkWindowToImageFilter> f;
+        f->SetInput(win);
+        f->SetInputBufferTypeToRGB();
+        f->ReadFrontBufferOff();
+        f->Update();
+        vtkImageData* im = f->GetOutput();
+        int dims[3];
+        im->GetDimensions(dims);
+        Image out(dims[0], dims[1]);
+        auto* p = static_cast<unsigned char*>(im->GetScalarPointer());
+        for (int y = 0; y < dims[1]; ++y)
+            for (int x = 0; x < dims[0]; ++x) {
+                const unsigned char* s = p + (static_cast<size_t>(y) * dims[0] + x) * 3;
+                float* d = out.pixel(x, dims[1] - 1 - y);
+                for (int c = 0; c < 3; ++c) d[c] = s[c] / 255.0f;
+                d[3] = 1.0f;
+            }
+        return out;
+    }
+};
+
+Scene cubes_scene(int count, int size, double gap, int px) {
+    SceneDesc d;
+    d.file = "<test>";
+    d.data.kind = DataDesc::Kind::Cubes;
+    d.data.cubes.count = count;
+    d.data.cubes.size = size;
+    d.data.cubes.gap = gap;
+    d.render.width = d.render.height = px;
+    d.camera.view = "anterior";
+    d.camera.azimuth = 35;
+    d.camera.elevation = 25;
+    return build_scene(d);
+}
+
+Image opaque(const Image& premult) {
+    const float black[3] = {0, 0, 0};
+    return over_background(premult, black);
+}
+
+void configure(vtkMvrSubspaceMapper* m, const Scene& s) {
+    m->SetSampleDistance(s.plan.settings.sample_distance);
+    m->SetSubspaceLength(s.plan.settings.subspace_length);
+    m->SetOverlapMode(static_cast<int>(s.plan.settings.overlap));
+    m->SetTerminationOpacity(s.plan.settings.termination);
+}
+
+}  // namespace
+
+class MapperTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        counter = vtkSmartPointer<ErrorCounter>::New();
+        vtkOutputWindow::SetInstance(counter);
+    }
+    void TearDown() override {
+        EXPECT_EQ(counter->errors, 0) << "VTK logged errors, last: " << counter->last;
+        vtkOutputWindow::SetInstance(nullptr);
+    }
+    vtkSmartPointer<ErrorCounter> counter;
+};
+
+TEST_F(MapperTest, MultiVolumeGivesTheSamePixelsAsMvrRender) {
+    Scene s = cubes_scene(3, 40, -0.3, 160);
+    Image expect = opaque(render_scene(s));
+    Window w(160, 160);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    w.ren->AddVolume(parts.multi);
+    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    Image got = w.grab();
+    ImageError e = image_error(got, expect);
+    // Only the 8-bit framebuffer differs: at most one step of 1/255 per channel.
+    EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();
+    EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
+    EXPECT_GT(mapper->GetLastSampleCount(), 0u);
+    // The picture is not empty: the cubes cover a good part of it.
+    size_t lit = 0;
+    for (size_t p = 0; p < got.pixel_count(); ++p) lit += got.rgba[p * 4] + got.rgba[p * 4 + 1] + got.rgba[p * 4 + 2] > 0.1f;
+    EXPECT_GT(lit, got.pixel_count() / 10);
+}
+
+TEST_F(MapperTest, PlainVolumeDropIn) {
+    Scene s = cubes_scene(1, 32, 0, 96);
+    Image expect = opaque(render_scene(s));
+    Window w(96, 96);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    const RenderVolume& v = s.plan.volumes[0];
+    auto img = vtk::grid_to_vtk(*v.grid, v.crop);
+    mapper->SetInputData(img);
+    vtkNew<vtkVolumeProperty> prop;
+    vtk::tf_to_vtk(v.tf, prop);
+    vtkNew<vtkVolume> vol;
+    vol->SetMapper(mapper);
+    vol->SetProperty(prop);
+    w.ren->AddVolume(vol);
+    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    ImageError e = image_error(w.grab(), expect);
+    EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();
+}
+
+TEST_F(MapperTest, TissueMasksMatchMvrRender) {
+    SceneDesc d = default_scene();
+    d.data.phantom.size = 64;
+    d.render.width = d.render.height = 96;
+    Scene s = build_scene(d);
+    ASSERT_GE(s.plan.volumes.size(), 3u);
+    Image expect = opaque(render_scene(s));
+    Window w(96, 96);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    w.ren->AddVolume(parts.multi);
+    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    ImageError e = image_error(w.grab(), expect);
+    EXPECT_LE(e.max_abs, 2.01 / 255) << e.str();
+    EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
+}
+
+TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
+    Scene s = cubes_scene(2, 40, 0, 128);
+    Image alone = opaque(render_scene(s));
+    Window w(128, 128);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    w.ren->AddVolume(parts.multi);
+    // A flat white box between the camera and the scene's centre, covering the middle.
+    Vec3 c = s.camera.focal_point, eye = s.camera.position;
+    Vec3 p = c + (eye - c) * 0.5;
+    vtkNew<vtkCubeSource> cube;
+    cube->SetCenter(p.x, p.y, p.z);
+    cube->SetXLength(8);
+    cube->SetYLength(8);
+    cube->SetZLength(8);
+    vtkNew<vtkPolyDataMapper> pm;
+    pm->SetInputConnection(cube->GetOutputPort());
+    vtkNew<vtkActor> actor;
+    actor->SetMapper(pm);
+    actor->GetProperty()->SetColor(1, 1, 1);
+    actor->GetProperty()->SetAmbient(1);
+    actor->GetProperty()->SetDiffuse(0);
+    actor->GetProperty()->SetSpecular(0);
+    w.ren->AddActor(actor);
+    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    Image got = w.grab();
+    const float* mid = got.pixel(64, 64);
+    EXPECT_NEAR(mid[0], 1.0f, 1.5f / 255);
+    EXPECT_NEAR(mid[1], 1.0f, 1.5f / 255);
+    EXPECT_NEAR(mid[2], 1.0f, 1.5f / 255);
+    // Where the volume was visible before, the box now hides it entirely (the volume is not
+    // blended over the box).
+    const float* before = alone.pixel(64, 64);
+    EXPECT_GT(before[0] + before[1] + before[2], 0.05f) << "test setup: the volume covers the centre";
+    // Far from the box the picture is the volume alone.
+    const float* corner_got = got.pixel(40, 40);
+    const float* corner_alone = alone.pixel(40, 40);
+    for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(corner_got[ch], corner_alone[ch], 1.5f / 255);
+}
+
+TEST_F(MapperTest, GeometryBehindShowsThroughTransparentParts) {
+    // A white backdrop behind the cubes: where the volume has opacity A the pixel is
+    // C + (1 - A) * white, i.e. the volume is blended over what VTK drew.
+    Scene s = cubes_scene(1, 40, 0, 96);
+    Image premult = render_scene(s);
+    Window w(96, 96);
+    w.ren->SetBackground(1, 1, 1);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    w.ren->AddVolume(parts.multi);
+    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    const float white[3] = {1, 1, 1};
+    ImageError e = image_error(w.grab(), over_background(premult, white));
+    EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();
+}

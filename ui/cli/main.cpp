@@ -1,0 +1,326 @@
+// mvr: the command line.
+//   mvr render [SCENE] -o out.png [--size WxH] [...]   render a scene (default: the phantom)
+//   mvr plan [SCENE]                                     what is kept, left out, and memory
+//   mvr info FILE|phantom                                geometry, range, labels of an image
+//   mvr phantom -o PATH [--size N]                       write the phantom in any format
+// Errors go to stderr with a non-zero exit code.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "loaders/image_io.h"
+#include "loaders/phantom/phantom.h"
+#include "plugin/base/error.h"
+#include "ui/cli/progress.h"
+#include "ui/scene/png.h"
+#include "ui/scene/scene.h"
+
+namespace fs = std::filesystem;
+using namespace mvr;
+
+namespace {
+
+const char* kUsage =
+    "usage:\n"
+    "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
+    "             [--sample-distance MM] [--subspace K] [--threads N] [--reference]\n"
+    "             [--stats]\n"
+    "  mvr plan [SCENE] [--size WxH]\n"
+    "  mvr info FILE | phantom [--size N]\n"
+    "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
+    "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
+    "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
+    ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
+
+struct Args {
+    std::string command;
+    std::vector<std::string> positional;
+    std::map<std::string, std::string> options;  // --key value
+    std::vector<std::string> flags;
+
+    bool flag(const std::string& f) const {
+        return std::find(flags.begin(), flags.end(), f) != flags.end();
+    }
+    const std::string* opt(const std::string& k) const {
+        auto it = options.find(k);
+        return it == options.end() ? nullptr : &it->second;
+    }
+};
+
+Args parse_args(int argc, char** argv) {
+    static const std::vector<std::string> with_value = {
+        "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads"};
+    static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
+                                                   "--no-noise", "--help", "-h"};
+    Args a;
+    if (argc < 2) return a;
+    a.command = argv[1];
+    for (int i = 2; i < argc; ++i) {
+        std::string s = argv[i];
+        if (std::find(with_value.begin(), with_value.end(), s) != with_value.end()) {
+            if (i + 1 >= argc) fail(s + " needs a value");
+            a.options[s] = argv[++i];
+        } else if (std::find(flags.begin(), flags.end(), s) != flags.end()) {
+            a.flags.push_back(s);
+        } else if (s.size() > 1 && s[0] == '-') {
+            fail("unknown option " + s + "\n" + kUsage);
+        } else {
+            a.positional.push_back(s);
+        }
+    }
+    return a;
+}
+
+int to_int(const std::string& s, const std::string& what) {
+    char* end = nullptr;
+    long v = std::strtol(s.c_str(), &end, 10);
+    if (s.empty() || *end) fail(what + " must be an integer, got \"" + s + "\"");
+    return static_cast<int>(v);
+}
+
+double to_double(const std::string& s, const std::string& what) {
+    char* end = nullptr;
+    double v = std::strtod(s.c_str(), &end);
+    if (s.empty() || *end || !std::isfinite(v)) fail(what + " must be a number, got \"" + s + "\"");
+    return v;
+}
+
+void apply_render_options(const Args& a, SceneDesc& d) {
+    if (const auto* s = a.opt("--size")) {
+        int w = 0, h = 0;
+        char x = 0;
+        if (std::sscanf(s->c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') ||
+            w < 1 || h < 1 || w > 16384 || h > 16384)
+            fail("--size must be WxH, e.g. 512x512, got \"" + *s + "\"");
+        d.render.width = w;
+        d.render.height = h;
+    }
+    if (const auto* o = a.opt("--overlap"))
+        if (!parse_overlap(*o, &d.render.overlap))
+            fail("--overlap must be sequential, weighted or extinction, got \"" + *o + "\"");
+    if (const auto* s = a.opt("--sample-distance")) {
+        d.render.sample_distance = to_double(*s, "--sample-distance");
+        if (!(d.render.sample_distance > 0)) fail("--sample-distance must be positive");
+        d.sample_distance_given = true;
+    }
+    if (const auto* k = a.opt("--subspace")) {
+        d.render.subspace_length = to_int(*k, "--subspace");
+        if (d.render.subspace_length < 1 || d.render.subspace_length > 4096)
+            fail("--subspace must be 1..4096");
+    }
+    if (const auto* t = a.opt("--threads")) d.render.threads = to_int(*t, "--threads");
+}
+
+std::string scene_arg(const Args& a) {
+    if (a.positional.size() > 1) fail("expected one SCENE, got " + std::to_string(a.positional.size()));
+    return a.positional.empty() ? "default" : a.positional[0];
+}
+
+Scene load(const Args& a, ProgressBar& bar) {
+    SceneDesc d = load_scene_desc(scene_arg(a));
+    apply_render_options(a, d);
+    Scene s = build_scene(d, [&](const std::string& st, double f) { bar.update(st, f); });
+    bar.finish();
+    return s;
+}
+
+int cmd_render(const Args& a) {
+    const std::string* out = a.opt("-o");
+    if (!out) fail("mvr render needs -o OUT.png");
+    if (fs::exists(*out) && fs::path(*out).extension() != ".png")
+        fail(*out + ": exists and is not a .png; not overwriting it");
+    ProgressBar bar(ProgressBar::stderr_is_terminal());
+    Scene s = load(a, bar);
+    if (s.plan.volumes.empty())
+        std::fprintf(stderr, "mvr: warning: nothing to render (see `mvr plan`); writing an empty image\n");
+    RenderStats stats;
+    Image im;
+    if (a.flag("--reference")) {
+        im = render_reference(s.plan.volumes, s.camera, s.plan.settings);
+    } else {
+        im = render_scene(s, &stats, [&](double f) { bar.update("render", f); });
+    }
+    bar.finish();
+    size_t bad = count_non_finite(im);
+    if (bad) fail("render produced " + std::to_string(bad) + " non-finite values (a bug)");
+    write_png(im, s.desc.background.data(), *out);
+    std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
+                im.height);
+    if (a.flag("--stats") && !a.flag("--reference")) std::printf("%s\n", stats.str().c_str());
+    return 0;
+}
+
+int cmd_plan(const Args& a) {
+    ProgressBar bar(ProgressBar::stderr_is_terminal());
+    Scene s = load(a, bar);
+    std::printf("scene: %s\n%s", s.desc.file.c_str(), s.plan.str().c_str());
+    return 0;
+}
+
+void print_info(const Grid& g, const std::string& name, const std::vector<LabelInfo>& segments,
+                const std::vector<std::string>& notes, const std::vector<LabelInfo>& names) {
+    std::printf("file: %s\n", name.c_str());
+    std::printf("dims: %d x %d x %d (%zu voxels), %s, %.1f MB\n", g.dims[0], g.dims[1], g.dims[2],
+                g.voxel_count(), scalar_name(g.type), g.bytes() / 1e6);
+    Vec3 sp = g.spacing(), o = g.origin();
+    auto d = g.direction();
+    std::printf("spacing: %.6g x %.6g x %.6g mm\n", sp.x, sp.y, sp.z);
+    std::printf("origin (LPS): %.6g %.6g %.6g mm\n", o.x, o.y, o.z);
+    std::printf("direction: [%.6g %.6g %.6g; %.6g %.6g %.6g; %.6g %.6g %.6g]\n", d[0], d[1], d[2],
+                d[3], d[4], d[5], d[6], d[7], d[8]);
+    std::printf("index_to_world (LPS mm): %s\n", g.index_to_world.str().c_str());
+    if (g.rescale_slope != 1.0 || g.rescale_intercept != 0.0)
+        std::printf("rescale: value = stored * %g + %g\n", g.rescale_slope, g.rescale_intercept);
+    double lo, hi;
+    size_t nans = 0;
+    g.value_range(&lo, &hi, &nans);
+    std::printf("scalar range: [%g, %g]%s\n", lo, hi,
+                nans ? (" (" + std::to_string(nans) + " NaN voxels)").c_str() : "");
+    for (const auto& n : notes) std::printf("note: %s\n", n.c_str());
+    // Integer images with few distinct values are listed as label maps.
+    if (scalar_is_integer(g.type)) {
+        std::map<int64_t, size_t> hist;
+        bool many = false;
+        for (size_t v = 0; v < g.voxel_count() && !many; ++v) {
+            ++hist[static_cast<int64_t>(g.stored(v))];
+            many = hist.size() > 256;
+        }
+        if (!many) {
+            std::map<int, const LabelInfo*> by_value;
+            for (const auto& s : segments) by_value[s.value] = &s;
+            for (const auto& s : names) by_value[s.value] = &s;
+            std::printf("labels (%zu values):\n", hist.size());
+            for (const auto& kv : hist) {
+                auto it = by_value.find(static_cast<int>(kv.first));
+                std::printf("  %6lld %12zu voxels  %s\n", static_cast<long long>(kv.first), kv.second,
+                            it != by_value.end() ? it->second->name.c_str() : "");
+            }
+        } else {
+            std::printf("labels: more than 256 distinct values; not a label map\n");
+        }
+    }
+    if (!segments.empty()) {
+        std::printf("segments (%zu):\n", segments.size());
+        for (const auto& s : segments)
+            std::printf("  %3d %-30s colour %.3f %.3f %.3f\n", s.value, s.name.c_str(), s.color[0],
+                        s.color[1], s.color[2]);
+    }
+}
+
+int cmd_info(const Args& a) {
+    if (a.positional.size() != 1) fail("mvr info needs one FILE (or \"phantom\")");
+    const std::string& f = a.positional[0];
+    if (f == "phantom") {
+        PhantomOptions po;
+        if (const auto* s = a.opt("--size")) po.size = to_int(*s, "--size");
+        Phantom p = make_pelvis_phantom(po);
+        print_info(p.ct, "phantom CT (size " + std::to_string(po.size) + ")", {}, {}, {});
+        std::printf("\n");
+        print_info(p.labels, "phantom labels", {}, {}, p.labels_info);
+        return 0;
+    }
+    ProgressBar bar(ProgressBar::stderr_is_terminal());
+    LoadOptions lo;
+    lo.progress = [&](double x) { bar.update("load", x); };
+    LoadedImage img = load_image(f, lo);
+    bar.finish();
+    print_info(img.grid, f, img.segments, img.notes, {});
+    return 0;
+}
+
+std::string labels_path(const std::string& out) {
+    fs::path p(out);
+    std::string name = p.filename().string();
+    for (const char* ext : {".nii.gz", ".seg.nrrd", ".nii", ".nrrd", ".nhdr", ".mha", ".mhd", ".vti"}) {
+        std::string e = ext;
+        if (name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0)
+            return (p.parent_path() / (name.substr(0, name.size() - e.size()) + "_labels" + e)).string();
+    }
+    return (p.parent_path() / (name + "_labels")).string();
+}
+
+void write_label_descriptions(const std::vector<LabelInfo>& labels, const std::string& path,
+                              bool force) {
+    if (fs::exists(path) && !force) fail(path + ": exists; not overwriting it (use --force)");
+    FILE* f = std::fopen(path.c_str(), "w");
+    if (!f) fail(path + ": cannot write");
+    std::fprintf(f, "# ITK-SNAP Label Description File, written by mvr\n");
+    std::fprintf(f, "# IDX   -R-  -G-  -B-  -A--  VIS MSH  LABEL\n");
+    std::fprintf(f, "    0     0    0    0     0  0  0    \"Clear Label\"\n");
+    for (const auto& l : labels)
+        std::fprintf(f, "%5d %5d %4d %4d %5.2f  1  1    \"%s\"\n", l.value,
+                     static_cast<int>(std::lround(l.color[0] * 255)),
+                     static_cast<int>(std::lround(l.color[1] * 255)),
+                     static_cast<int>(std::lround(l.color[2] * 255)), l.opacity, l.name.c_str());
+    if (std::fclose(f) != 0) fail(path + ": write failed");
+}
+
+int cmd_phantom(const Args& a) {
+    const std::string* out = a.opt("-o");
+    if (!out) fail("mvr phantom needs -o PATH");
+    PhantomOptions po;
+    if (const auto* s = a.opt("--size")) po.size = to_int(*s, "--size");
+    if (po.size < 32 || po.size > 512) fail("--size must be 32..512");
+    po.noise = !a.flag("--no-noise");
+    bool force = a.flag("--force");
+    Phantom p = make_pelvis_phantom(po);
+    std::string name = fs::path(*out).filename().string();
+    bool seg = name.size() > 9 && name.compare(name.size() - 9, 9, ".seg.nrrd") == 0;
+    SaveOptions so;
+    std::string ct_path = *out, lab_path = labels_path(*out);
+    if (seg) {
+        // .seg.nrrd holds a segmentation: write the CT next to it as .nrrd.
+        ct_path = out->substr(0, out->size() - 9) + ".nrrd";
+        lab_path = *out;
+    }
+    bool stack = format_from_path(*out) == ImageFormat::Stack;
+    if (stack) {
+        ct_path = (fs::path(*out) / "ct").string();
+        lab_path = (fs::path(*out) / "labels").string();
+        fs::create_directories(*out);
+        so.stack_offset = 1024;  // HU -1024.. -> 0..; the config's rescale_intercept is -1024
+    }
+    save_image(p.ct, ct_path, so, force);
+    SaveOptions lso;
+    if (seg) lso.segments = p.labels_info;
+    save_image(p.labels, lab_path, lso, force);
+    std::string desc = (fs::path(lab_path).parent_path() /
+                        (fs::path(stack ? *out : ct_path).stem().string() + "_labels.txt"))
+                           .string();
+    if (stack) desc = (fs::path(*out) / "labels.txt").string();
+    write_label_descriptions(p.labels_info, desc, force);
+    std::printf("wrote %s\nwrote %s\nwrote %s\n", ct_path.c_str(), lab_path.c_str(), desc.c_str());
+    if (stack)
+        std::printf("(PNG slices store HU + 1024; read them back with \"rescale_intercept\": -1024)\n");
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        Args a = parse_args(argc, argv);
+        if (a.command.empty() || a.command == "help" || a.command == "--help" ||
+            a.command == "-h" || a.flag("--help") || a.flag("-h")) {
+            std::fputs(kUsage, a.command.empty() ? stderr : stdout);
+            return a.command.empty() ? 2 : 0;
+        }
+        if (a.command == "render") return cmd_render(a);
+        if (a.command == "plan") return cmd_plan(a);
+        if (a.command == "info") return cmd_info(a);
+        if (a.command == "phantom") return cmd_phantom(a);
+        std::fprintf(stderr, "mvr: unknown command \"%s\"\n%s", a.command.c_str(), kUsage);
+        return 2;
+    } catch (const Error& e) {
+        std::fprintf(stderr, "\nmvr: error: %s\n", e.what());
+        return 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "\nmvr: internal error: %s\n", e.what());
+        return 3;
+    }
+}
