@@ -14,9 +14,9 @@ option(MVR_BUILD_TESTS "Build the tests" ON)
 option(MVR_BUILD_VIEWER "Build the GLFW + Dear ImGui viewer" ON)
 
 find_package(VTK 9.1 REQUIRED COMPONENTS
-  CommonCore CommonDataModel CommonMath CommonExecutionModel
+  CommonCore CommonDataModel CommonMath CommonExecutionModel CommonSystem
   RenderingCore RenderingOpenGL2 RenderingVolume RenderingVolumeOpenGL2
-  InteractionStyle IOXML IOImage FiltersSources)
+  InteractionStyle IOXML IOImage FiltersSources RenderingUI)
 # Debian's OpenCV CMake config ships only with the huge libopencv-dev; the three -dev
 # packages we need give headers and libraries, found directly.
 find_path(OpenCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)

@@ -28,3 +28,7 @@ foreach(area ${MVR_TEST_AREAS})
   gtest_discover_tests(test_${area} DISCOVERY_MODE PRE_TEST
     WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} PROPERTIES LABELS ${area} TIMEOUT 900)
 endforeach()
+
+if(TARGET test_cli AND TARGET mvr)
+  add_dependencies(test_cli mvr)
+endif()

@@ -129,7 +129,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
 
         CachedGrid& cg = in.grids[image];
         if (!cg.grid || cg.mtime != image->GetMTime()) {
-            cg.grid = std::make_shared<mvr::Grid>(mvr::vtk::grid_from_vtk(image));
+            cg.grid = std::make_shared<mvr::Grid>(mvr::vtkconv::grid_from_vtk(image));
             cg.mtime = image->GetMTime();
         }
         mvr::RenderVolume rv;
@@ -140,7 +140,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
         if (mit != in.masks.end()) {
             CachedMask& cm = mit->second;
             if (!cm.mask || cm.mtime != cm.image->GetMTime()) {
-                mvr::Grid mg = mvr::vtk::grid_from_vtk(cm.image);
+                mvr::Grid mg = mvr::vtkconv::grid_from_vtk(cm.image);
                 if (mg.type != mvr::ScalarType::UInt8 || mg.dims != cg.grid->dims)
                     throw mvr::Error("mask on port " + std::to_string(port) +
                                      " must be unsigned char with the input's dimensions");
@@ -150,11 +150,11 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
             rv.mask = cm.mask;
         }
         vtkVolumeProperty* prop = pv->GetProperty();
-        rv.tf = mvr::vtk::tf_from_vtk(prop);
+        rv.tf = mvr::vtkconv::tf_from_vtk(prop);
         rv.interpolation = prop->GetInterpolationType() == VTK_NEAREST_INTERPOLATION
                                ? mvr::Interpolation::Nearest
                                : mvr::Interpolation::Linear;
-        rv.transform = mvr::vtk::mat_from_vtk(pv->GetMatrix());
+        rv.transform = mvr::vtkconv::mat_from_vtk(pv->GetMatrix());
         volumes.push_back(std::move(rv));
     }
     // Drop grids no port uses any more.
@@ -169,7 +169,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     ren->GetTiledSizeAndOrigin(&w, &h, &x0, &y0);
     if (w < 1 || h < 1) return;
     vtkCamera* vcam = ren->GetActiveCamera();
-    mvr::Camera cam = mvr::vtk::camera_from_vtk(vcam);
+    mvr::Camera cam = mvr::vtkconv::camera_from_vtk(vcam);
 
     mvr::RenderSettings st;
     st.width = w;
@@ -187,7 +187,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     {
         vtkMatrix4x4* proj = vcam->GetCompositeProjectionTransformMatrix(ren->GetTiledAspectRatio(), -1, 1);
         bool ok = true;
-        mvr::Mat4 inv = mvr::inverse(mvr::vtk::mat_from_vtk(proj), &ok);
+        mvr::Mat4 inv = mvr::inverse(mvr::vtkconv::mat_from_vtk(proj), &ok);
         mvr::RayGenerator rays(cam, w, h);
         for (int yb = 0; yb < h && ok; ++yb) {
             int row = h - 1 - yb;  // mvr images are top-down

@@ -14,7 +14,7 @@
 
 #include "plugin/base/error.h"
 
-namespace mvr::vtk {
+namespace mvr::vtkconv {
 
 namespace {
 
@@ -230,4 +230,4 @@ void camera_to_vtk(const Camera& c, vtkCamera* cam) {
     cam->SetParallelScale(c.parallel_scale);
 }
 
-}  // namespace mvr::vtk
+}  // namespace mvr::vtkconv

@@ -17,7 +17,7 @@ class vtkImageData;
 class vtkMatrix4x4;
 class vtkVolumeProperty;
 
-namespace mvr::vtk {
+namespace mvr::vtkconv {
 
 // Copies a single-component vtkImageData's point scalars into a Grid (index 0 at the
 // extent's first voxel; origin, spacing, direction and extent folded into index_to_world).
@@ -44,4 +44,4 @@ void mat_to_vtk(const Mat4& m, vtkMatrix4x4* out);
 Camera camera_from_vtk(vtkCamera* cam);
 void camera_to_vtk(const Camera& c, vtkCamera* cam);
 
-}  // namespace mvr::vtk
+}  // namespace mvr::vtkconv

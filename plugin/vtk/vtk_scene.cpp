@@ -13,7 +13,7 @@
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
 
-namespace mvr::vtk {
+namespace mvr::vtkconv {
 
 VtkVolumes make_vtk_volumes(const std::vector<RenderVolume>& volumes,
                             vtkGPUVolumeRayCastMapper* mapper) {
@@ -54,4 +54,4 @@ VtkVolumes make_vtk_volumes(const std::vector<RenderVolume>& volumes,
     return out;
 }
 
-}  // namespace mvr::vtk
+}  // namespace mvr::vtkconv

@@ -14,7 +14,7 @@ class vtkImageData;
 class vtkMultiVolume;
 class vtkVolume;
 
-namespace mvr::vtk {
+namespace mvr::vtkconv {
 
 struct VtkVolumes {
     vtkSmartPointer<vtkMultiVolume> multi;
@@ -28,4 +28,4 @@ struct VtkVolumes {
 VtkVolumes make_vtk_volumes(const std::vector<RenderVolume>& volumes,
                             vtkGPUVolumeRayCastMapper* mapper);
 
-}  // namespace mvr::vtk
+}  // namespace mvr::vtkconv

@@ -128,9 +128,9 @@ TEST_F(MapperTest, MultiVolumeGivesTheSamePixelsAsMvrRender) {
     Window w(160, 160);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     configure(mapper, s);
-    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
     w.ren->AddVolume(parts.multi);
-    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
     Image got = w.grab();
     ImageError e = image_error(got, expect);
@@ -151,18 +151,30 @@ TEST_F(MapperTest, PlainVolumeDropIn) {
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     configure(mapper, s);
     const RenderVolume& v = s.plan.volumes[0];
-    auto img = vtk::grid_to_vtk(*v.grid, v.crop);
+    auto img = vtkconv::grid_to_vtk(*v.grid, v.crop);
     mapper->SetInputData(img);
     vtkNew<vtkVolumeProperty> prop;
-    vtk::tf_to_vtk(v.tf, prop);
+    vtkconv::tf_to_vtk(v.tf, prop);
+    prop->SetInterpolationTypeToLinear();  // VTK's default is nearest
     vtkNew<vtkVolume> vol;
     vol->SetMapper(mapper);
     vol->SetProperty(prop);
     w.ren->AddVolume(vol);
-    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
-    ImageError e = image_error(w.grab(), expect);
+    Image got = w.grab();
+    ImageError e = image_error(got, expect);
     EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();
+    int shown = 0;
+    for (int y = 0; y < got.height && shown < 10; ++y)
+        for (int x = 0; x < got.width && shown < 10; ++x)
+            for (int c = 0; c < 3; ++c)
+                if (std::fabs(got.pixel(x, y)[c] - expect.pixel(x, y)[c]) > 0.1f) {
+                    ADD_FAILURE() << "pixel " << x << "," << y << " got " << got.pixel(x, y)[c]
+                                  << " expected " << expect.pixel(x, y)[c];
+                    ++shown;
+                    break;
+                }
 }
 
 TEST_F(MapperTest, TissueMasksMatchMvrRender) {
@@ -175,9 +187,9 @@ TEST_F(MapperTest, TissueMasksMatchMvrRender) {
     Window w(96, 96);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     configure(mapper, s);
-    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
     w.ren->AddVolume(parts.multi);
-    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
     ImageError e = image_error(w.grab(), expect);
     EXPECT_LE(e.max_abs, 2.01 / 255) << e.str();
@@ -190,7 +202,7 @@ TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
     Window w(128, 128);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     configure(mapper, s);
-    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
     w.ren->AddVolume(parts.multi);
     // A flat white box between the camera and the scene's centre, covering the middle.
     Vec3 c = s.camera.focal_point, eye = s.camera.position;
@@ -209,7 +221,7 @@ TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
     actor->GetProperty()->SetDiffuse(0);
     actor->GetProperty()->SetSpecular(0);
     w.ren->AddActor(actor);
-    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
     Image got = w.grab();
     const float* mid = got.pixel(64, 64);
@@ -235,9 +247,9 @@ TEST_F(MapperTest, GeometryBehindShowsThroughTransparentParts) {
     w.ren->SetBackground(1, 1, 1);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     configure(mapper, s);
-    auto parts = vtk::make_vtk_volumes(s.plan.volumes, mapper);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
     w.ren->AddVolume(parts.multi);
-    vtk::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
     const float white[3] = {1, 1, 1};
     ImageError e = image_error(w.grab(), over_background(premult, white));

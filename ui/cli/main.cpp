@@ -233,30 +233,45 @@ int cmd_info(const Args& a) {
     return 0;
 }
 
-std::string labels_path(const std::string& out) {
-    fs::path p(out);
-    std::string name = p.filename().string();
-    for (const char* ext : {".nii.gz", ".seg.nrrd", ".nii", ".nrrd", ".nhdr", ".mha", ".mhd", ".vti"}) {
+// Splits "dir/name.nii.gz" into "dir/name" and ".nii.gz" (known image extensions only).
+std::pair<std::string, std::string> split_extension(const std::string& path) {
+    for (const char* ext : {".seg.nrrd", ".nii.gz", ".nii", ".nrrd", ".nhdr", ".mha", ".mhd", ".vti"}) {
         std::string e = ext;
-        if (name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0)
-            return (p.parent_path() / (name.substr(0, name.size() - e.size()) + "_labels" + e)).string();
+        if (path.size() > e.size() && path.compare(path.size() - e.size(), e.size(), e) == 0)
+            return {path.substr(0, path.size() - e.size()), e};
     }
-    return (p.parent_path() / (name + "_labels")).string();
+    return {path, ""};
 }
 
 void write_label_descriptions(const std::vector<LabelInfo>& labels, const std::string& path,
                               bool force) {
-    if (fs::exists(path) && !force) fail(path + ": exists; not overwriting it (use --force)");
+    std::string text = "# ITK-SNAP Label Description File, written by mvr\n"
+                       "# IDX   -R-  -G-  -B-  -A--  VIS MSH  LABEL\n"
+                       "    0     0    0    0     0  0  0    \"Clear Label\"\n";
+    for (const auto& l : labels) {
+        char line[256];
+        std::snprintf(line, sizeof line, "%5d %5d %4d %4d %5.2f  1  1    \"%s\"\n", l.value,
+                      static_cast<int>(std::lround(l.color[0] * 255)),
+                      static_cast<int>(std::lround(l.color[1] * 255)),
+                      static_cast<int>(std::lround(l.color[2] * 255)), l.opacity, l.name.c_str());
+        text += line;
+    }
+    if (fs::exists(path) && !force) {
+        // The same labels written again (another format of the phantom): nothing is lost.
+        FILE* f = std::fopen(path.c_str(), "rb");
+        std::string old;
+        if (f) {
+            char buf[4096];
+            size_t n;
+            while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) old.append(buf, n);
+            std::fclose(f);
+        }
+        if (old == text) return;
+        fail(path + ": exists; not overwriting it (use --force)");
+    }
     FILE* f = std::fopen(path.c_str(), "w");
     if (!f) fail(path + ": cannot write");
-    std::fprintf(f, "# ITK-SNAP Label Description File, written by mvr\n");
-    std::fprintf(f, "# IDX   -R-  -G-  -B-  -A--  VIS MSH  LABEL\n");
-    std::fprintf(f, "    0     0    0    0     0  0  0    \"Clear Label\"\n");
-    for (const auto& l : labels)
-        std::fprintf(f, "%5d %5d %4d %4d %5.2f  1  1    \"%s\"\n", l.value,
-                     static_cast<int>(std::lround(l.color[0] * 255)),
-                     static_cast<int>(std::lround(l.color[1] * 255)),
-                     static_cast<int>(std::lround(l.color[2] * 255)), l.opacity, l.name.c_str());
+    std::fputs(text.c_str(), f);
     if (std::fclose(f) != 0) fail(path + ": write failed");
 }
 
@@ -268,35 +283,35 @@ int cmd_phantom(const Args& a) {
     if (po.size < 32 || po.size > 512) fail("--size must be 32..512");
     po.noise = !a.flag("--no-noise");
     bool force = a.flag("--force");
-    Phantom p = make_pelvis_phantom(po);
-    std::string name = fs::path(*out).filename().string();
-    bool seg = name.size() > 9 && name.compare(name.size() - 9, 9, ".seg.nrrd") == 0;
-    SaveOptions so;
-    std::string ct_path = *out, lab_path = labels_path(*out);
-    if (seg) {
-        // .seg.nrrd holds a segmentation: write the CT next to it as .nrrd.
-        ct_path = out->substr(0, out->size() - 9) + ".nrrd";
-        lab_path = *out;
-    }
-    bool stack = format_from_path(*out) == ImageFormat::Stack;
-    if (stack) {
+    auto [base, ext] = split_extension(*out);
+    std::string ct_path, lab_path, desc_path;
+    SaveOptions ct_opt, lab_opt;
+    if (ext.empty()) {
+        // A folder of PNG slices: ct/ and labels/ inside it. PNG holds unsigned values, so the
+        // CT is stored as HU + 1024; read it back with "rescale_intercept": -1024.
         ct_path = (fs::path(*out) / "ct").string();
         lab_path = (fs::path(*out) / "labels").string();
+        desc_path = (fs::path(*out) / "labels.txt").string();
+        ct_opt.stack_offset = 1024;
         fs::create_directories(*out);
-        so.stack_offset = 1024;  // HU -1024.. -> 0..; the config's rescale_intercept is -1024
+    } else if (ext == ".seg.nrrd") {
+        // A segmentation file: the CT goes next to it as .nrrd.
+        ct_path = base + ".nrrd";
+        lab_path = *out;
+        desc_path = base + "_labels.txt";
+    } else {
+        ct_path = *out;
+        lab_path = base + "_labels" + ext;
+        desc_path = base + "_labels.txt";
     }
-    save_image(p.ct, ct_path, so, force);
-    SaveOptions lso;
-    if (seg) lso.segments = p.labels_info;
-    save_image(p.labels, lab_path, lso, force);
-    std::string desc = (fs::path(lab_path).parent_path() /
-                        (fs::path(stack ? *out : ct_path).stem().string() + "_labels.txt"))
-                           .string();
-    if (stack) desc = (fs::path(*out) / "labels.txt").string();
-    write_label_descriptions(p.labels_info, desc, force);
-    std::printf("wrote %s\nwrote %s\nwrote %s\n", ct_path.c_str(), lab_path.c_str(), desc.c_str());
-    if (stack)
-        std::printf("(PNG slices store HU + 1024; read them back with \"rescale_intercept\": -1024)\n");
+    Phantom p = make_pelvis_phantom(po);
+    if (ext == ".seg.nrrd") lab_opt.segments = p.labels_info;
+    save_image(p.ct, ct_path, ct_opt, force);
+    save_image(p.labels, lab_path, lab_opt, force);
+    write_label_descriptions(p.labels_info, desc_path, force);
+    std::printf("wrote %s\nwrote %s\nwrote %s\n", ct_path.c_str(), lab_path.c_str(), desc_path.c_str());
+    if (ext.empty())
+        std::printf("(PNG slices store HU + 1024: read them with \"rescale_intercept\": -1024)\n");
     return 0;
 }
 

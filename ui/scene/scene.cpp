@@ -13,6 +13,7 @@
 #include "transfer_functions/presets.h"
 #include "transfer_functions/tf_io.h"
 #include "ui/scene/builders.h"
+#include "ui/scene/default_scene_json.h"  // generated: kDefaultSceneJson
 
 namespace fs = std::filesystem;
 
@@ -299,11 +300,11 @@ std::vector<TissueDesc> default_phantom_tissues() {
 
 }  // namespace
 
-SceneDesc parse_scene(const std::string& path) {
-    Value root = json::parse_file(path);
+namespace {
+
+SceneDesc parse_scene_value(const Value& root, const std::string& path, const std::string& dir) {
     SceneDesc s;
     s.file = path;
-    std::string dir = fs::path(path).parent_path().string();
     ObjectReader r(root, path, "the scene");
     r.string("description", "");
     if (const Value* d = r.get("data"))
@@ -331,12 +332,15 @@ SceneDesc parse_scene(const std::string& path) {
     return s;
 }
 
+}  // namespace
+
+SceneDesc parse_scene(const std::string& path) {
+    return parse_scene_value(json::parse_file(path), path, fs::path(path).parent_path().string());
+}
+
 SceneDesc default_scene() {
-    SceneDesc s;
-    s.file = "<default>";
-    s.data.kind = DataDesc::Kind::Phantom;
-    s.tissues = default_phantom_tissues();
-    return s;
+    // sample_configs/default.json, embedded at build time: the default is that file.
+    return parse_scene_value(json::parse(kDefaultSceneJson, "<default>"), "<default>", ".");
 }
 
 SceneDesc load_scene_desc(const std::string& p) {
