@@ -16,6 +16,8 @@ struct PhantomOptions {
     int size = 160;
     bool noise = true;     // deterministic quantum-noise-like texture (+-~12 HU)
     unsigned seed = 1;
+    // Worker threads; 0 = one per hardware thread. The result does not depend on it.
+    int threads = 0;
 };
 
 struct Phantom {

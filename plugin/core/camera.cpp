@@ -1,5 +1,6 @@
 #include "camera.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace mvr {
@@ -27,17 +28,35 @@ Ray RayGenerator::ray(double px, double py) const {
     return {cam_.position, normalize(forward_ + right_ * (nx * half_w_) + up_ * (ny * half_h_))};
 }
 
-Camera fit_camera(Vec3 lo, Vec3 hi, Vec3 view_dir, Vec3 view_up, double view_angle, double zoom) {
+Camera fit_camera(Vec3 lo, Vec3 hi, Vec3 view_dir, Vec3 view_up, double view_angle, double zoom,
+                  double aspect) {
     Camera c;
     Vec3 centre = (lo + hi) * 0.5;
-    double radius = 0.5 * length(hi - lo);
-    if (!(radius > 0)) radius = 1;
-    double dist = radius / std::sin(view_angle * M_PI / 360.0) / (zoom > 0 ? zoom : 1.0);
+    Vec3 fwd = normalize(view_dir);
+    Vec3 right = normalize(cross(fwd, view_up));
+    if (length(right) == 0) right = normalize(cross(fwd, std::fabs(fwd.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0}));
+    Vec3 up = cross(right, fwd);
+    if (!(zoom > 0)) zoom = 1;
+    if (!(aspect > 0)) aspect = 1;
+    const double margin = 1.05;
+    double tan_h = std::tan(view_angle * M_PI / 360.0) / zoom, tan_w = tan_h * aspect;
+    double dist = 0, half = 0, depth = 0;
+    for (int i = 0; i < 8; ++i) {
+        Vec3 p{i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z};
+        Vec3 d = p - centre;
+        double x = std::fabs(dot(d, right)) * margin, y = std::fabs(dot(d, up)) * margin;
+        double z = dot(d, fwd);
+        // Perspective: the corner at depth z (from the centre) must satisfy |x| <= tan_w (D + z).
+        dist = std::max({dist, x / tan_w - z, y / tan_h - z});
+        half = std::max({half, y, x / aspect});
+        depth = std::max(depth, std::fabs(z));
+    }
+    if (!(dist > depth)) dist = depth + 1.0;
     c.focal_point = centre;
-    c.position = centre - normalize(view_dir) * dist;
-    c.view_up = view_up;
+    c.position = centre - fwd * dist;
+    c.view_up = up;
     c.view_angle = view_angle;
-    c.parallel_scale = radius / (zoom > 0 ? zoom : 1.0);
+    c.parallel_scale = half > 0 ? half / zoom : 1.0;
     return c;
 }
 

@@ -37,8 +37,9 @@ private:
 };
 
 // A camera looking at the box [lo, hi] along `view_dir` (world direction from the camera to
-// the scene) with `view_up`, at a distance that fits the box's bounding sphere in the view.
+// the scene) with `view_up`, as close as it can be with every corner of the box inside a
+// view of the given aspect (width / height), with a 5% margin; zoom > 1 moves closer.
 Camera fit_camera(Vec3 lo, Vec3 hi, Vec3 view_dir, Vec3 view_up, double view_angle = 30.0,
-                  double zoom = 1.0);
+                  double zoom = 1.0, double aspect = 1.0);
 
 }  // namespace mvr

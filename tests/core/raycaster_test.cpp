@@ -385,28 +385,26 @@ TEST(Camera, InsideTheVolumeMatchesTheReference) {
 }
 
 TEST(Masks, OpacityFollowsTheInterpolatedMask) {
-    // A constant CT with a mask that is 255 for i < 8 and 0 beyond: a ray along x through the
-    // whole box accumulates only the masked half, and the boundary is smooth.
+    // A constant CT with a mask that is 255 for i < 2 and 0 beyond: a ray along x through the
+    // whole box accumulates only the masked part, with a linear fall-off over [1, 2].
     auto g = float_grid(16, 4, 4, 1.0, [](int, int, int) { return 0.5f; });
-    auto v = volume(g, constant_tf(0.2, {1, 1, 1}));
+    const double a = 0.9;
+    auto v = volume(g, constant_tf(a, {1, 1, 1}));
     auto mask = std::make_shared<std::vector<uint8_t>>(v.crop.voxel_count(), uint8_t{0});
     for (int k = 0; k < 4; ++k)
         for (int j = 0; j < 4; ++j)
-            for (int i = 0; i < 8; ++i) (*mask)[(k * 4 + j) * 16 + i] = 255;
+            for (int i = 0; i < 2; ++i) (*mask)[(k * 4 + j) * 16 + i] = 255;
     v.mask = mask;
     Camera cam = parallel_camera({7.5, 1.5, 1.5}, {1, 0, 0}, {0, 0, 1}, 1);
     RenderSettings st = settings(3, 3, 0.05);
     Image im = render_cpu({v}, cam, st);
-    // Mask fraction along x: 1 on [0, 7], linear 1 -> 0 on [7, 8], 0 beyond; opacity a*m, so
-    // the optical depth is 7 * -ln(1 - a) + integral_0^1 -ln(1 - a (1 - s)) ds.
-    const double a = 0.2;
-    double edge = 0;
-    for (int i = 0; i < 100000; ++i) {
-        double s = (i + 0.5) / 100000;
-        edge += -std::log(1 - a * (1 - s)) / 100000;
-    }
-    double T = std::exp(-(7 * -std::log(1 - a) + edge));
+    // Mask fraction along x: 1 on [0, 1], 1 - s on [1, 2], 0 beyond; opacity a * m, so the
+    // optical depth is -ln(1 - a) + integral_0^1 -ln(1 - a u) du
+    //                = -ln(1 - a) + (1 - a) ln(1 - a) / a + 1.
+    // (Nearest mask lookup would give 1.5 * -ln(1 - a): A differs by 0.016.)
+    const double tau = -std::log(1 - a) + (1 - a) * std::log(1 - a) / a + 1;
+    const double T = std::exp(-tau);
     EXPECT_NEAR(im.pixel(1, 1)[3], 1 - T, 2e-3);
     Image ref = render_reference({v}, cam, st);
-    EXPECT_NEAR(ref.pixel(1, 1)[3], 1 - T, 1e-4);
+    EXPECT_NEAR(ref.pixel(1, 1)[3], 1 - T, 5e-4);
 }

@@ -13,7 +13,7 @@
 #include "transfer_functions/presets.h"
 #include "transfer_functions/tf_io.h"
 #include "ui/scene/builders.h"
-#include "ui/scene/default_scene_json.h"  // generated: kDefaultSceneJson
+#include "ui/scene/embedded.h"  // generated: kDefaultSceneJson, kBuiltinTfs
 
 namespace fs = std::filesystem;
 
@@ -50,6 +50,20 @@ Vec3 vec3(ObjectReader& r, const std::string& key, Vec3 fallback) {
     return {v[0], v[1], v[2]};
 }
 
+// "mvr-muscle", "mvr-bone", ... (sample_configs/transfer_functions/, compiled in) or one of
+// the published presets of transfer_functions/presets.h.
+TransferFunction named_tf(const std::string& name, const std::string& file, int line) {
+    for (const auto& b : kBuiltinTfs)
+        if (name == b.name) return transfer_function_from_json(json::parse(b.json, b.name), b.name);
+    try {
+        return preset(name);
+    } catch (const Error& e) {
+        std::string mine;
+        for (const auto& b : kBuiltinTfs) mine += std::string(", ") + b.name;
+        fail_at(file, line, std::string(e.what()) + "; mvr's own" + mine);
+    }
+}
+
 TransferFunction parse_tf(const Value& v, const std::string& file, const std::string& dir,
                           std::string* source) {
     if (v.is_object()) {
@@ -59,11 +73,7 @@ TransferFunction parse_tf(const Value& v, const std::string& file, const std::st
     const std::string& s = json::as_string(v, file, "\"transfer_function\"");
     if (s.rfind("preset:", 0) == 0) {
         *source = s;
-        try {
-            return preset(s.substr(7));
-        } catch (const Error& e) {
-            fail_at(file, v.line, e.what());
-        }
+        return named_tf(s.substr(7), file, v.line);
     }
     std::string p = resolve(dir, s);
     if (!fs::exists(p))
@@ -285,14 +295,14 @@ TissueDesc parse_tissue(const Value& v, const std::string& file, const std::stri
 std::vector<TissueDesc> default_phantom_tissues() {
     std::vector<TissueDesc> out;
     const std::map<std::string, std::string> presets = {
-        {"muscle", "ct-muscle"}, {"bone", "ct-bone"}, {"organs", "ct-soft-tissue"}};
+        {"muscle", "mvr-muscle"}, {"bone", "mvr-bone"}, {"organs", "mvr-organs"}};
     for (const auto& g : phantom_label_groups()) {
         TissueDesc t;
         t.name = g.name;
         t.labels = g.labels;
         auto it = presets.find(g.name);
         t.tf_source = "preset:" + (it != presets.end() ? it->second : std::string("ct-soft-tissue"));
-        t.tf = preset(t.tf_source.substr(7));
+        t.tf = named_tf(t.tf_source.substr(7), "<default tissues>", 0);
         out.push_back(t);
     }
     return out;
@@ -394,7 +404,7 @@ Grid integer_labels(Grid g, const std::string& file, std::vector<std::string>& n
 
 }  // namespace
 
-Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volumes) {
+Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volumes, double aspect) {
     Camera cam;
     if (c.explicit_pose) {
         cam.position = c.position;
@@ -430,7 +440,7 @@ Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volume
     dir = Mat4::rotate(c.elevation, right).vector(dir);
     up = normalize(cross(right, dir));
     up = Mat4::rotate(c.roll, dir).vector(up);
-    cam = fit_camera(lo, hi, dir, up, c.view_angle, c.zoom);
+    cam = fit_camera(lo, hi, dir, up, c.view_angle, c.zoom, aspect);
     cam.parallel = c.parallel;
     return cam;
 }
@@ -626,13 +636,15 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
     }
     if (!desc.sample_distance_given && scene.ct) {
         Vec3 sp = scene.ct->spacing();
-        plan.settings.sample_distance = std::min({sp.x, sp.y, sp.z});
+        // Half a voxel: at one voxel, thin opaque layers (cortical bone) alias into moire.
+        plan.settings.sample_distance = 0.5 * std::min({sp.x, sp.y, sp.z});
     }
     for (size_t a = 0; a < plan.volumes.size(); ++a)
         for (size_t b = a + 1; b < plan.volumes.size(); ++b)
             if (volumes_overlap(plan.volumes[a], plan.volumes[b]))
                 plan.overlaps.emplace_back(plan.volumes[a].name, plan.volumes[b].name);
-    scene.camera = scene_camera(desc.camera, plan.volumes);
+    scene.camera = scene_camera(desc.camera, plan.volumes,
+                                static_cast<double>(plan.settings.width) / plan.settings.height);
     return scene;
 }
 

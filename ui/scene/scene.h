@@ -130,6 +130,7 @@ Image render_scene(const Scene& scene, RenderStats* stats = nullptr,
                    const RenderProgress& progress = {});
 
 // The camera for a scene: explicit pose, or fitted to the kept volumes' world bounds.
-Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volumes);
+Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volumes,
+                    double aspect = 1.0);
 
 }  // namespace mvr
