@@ -331,7 +331,9 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
                     if (!iv.empty()) expect += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
                 }
         EXPECT_EQ(stats.samples, expect) << "gap " << gap;
-        if (gap > 1) EXPECT_GT(stats.subspaces_skipped, 0u);
+        if (gap > 1) {
+            EXPECT_GT(stats.subspaces_skipped, 0u);
+        }
     }
 }
 

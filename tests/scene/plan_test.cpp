@@ -36,8 +36,12 @@ TEST(Plan, LeavesOutInvisibleEmptyAndTransparentTissues) {
     EXPECT_NE(p.find("clear: transparent"), std::string::npos) << p;
     // Not loaded: the invisible tissue has no mask.
     for (const auto& e : s.plan.entries) {
-        if (e.name == "hidden") EXPECT_EQ(e.mask_bytes, 0u);
-        if (e.name == "bone") EXPECT_GT(e.mask_bytes, 0u);
+        if (e.name == "hidden") {
+            EXPECT_EQ(e.mask_bytes, 0u);
+        }
+        if (e.name == "bone") {
+            EXPECT_GT(e.mask_bytes, 0u);
+        }
     }
     // Labels in no tissue are reported.
     EXPECT_NE(p.find("labels in no tissue"), std::string::npos) << p;

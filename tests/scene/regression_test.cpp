@@ -47,6 +47,8 @@ Image render_small(const std::string& config, float bg[3]) {
     return render_scene(s);
 }
 
+void PrintTo(const Case& c, std::ostream* os) { *os << c.config; }
+
 }  // namespace
 
 class Regression : public ::testing::TestWithParam<Case> {};
