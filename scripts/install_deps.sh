@@ -16,8 +16,11 @@ PACKAGES=(
   libgtest-dev
   # the viewer (GLFW + Dear ImGui)
   libglfw3-dev libimgui-dev
-  # real medical files used by the tests (NIfTI from nibabel, MR NIfTI + label maps from ITK)
-  python3-nibabel insighttoolkit5-examples
+  # DICOM (CT series, DICOMDIR, SEG; JPEG, JPEG-LS, RLE decoders) -- see docs/dicom.md
+  libdcmtk-dev
+  # real medical files used by the tests (NIfTI from nibabel, MR NIfTI + label maps from ITK,
+  # DICOM in many transfer syntaxes from pydicom)
+  python3-nibabel insighttoolkit5-examples python3-pydicom
 )
 
 missing=()
