@@ -23,6 +23,10 @@
 namespace fs = std::filesystem;
 using namespace mvr;
 
+namespace mvr {
+int cmd_bench(int argc, char** argv);  // bench_cmd.cpp
+}
+
 namespace {
 
 const char* kUsage =
@@ -33,6 +37,7 @@ const char* kUsage =
     "  mvr plan [SCENE] [--size WxH]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
+    "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
@@ -319,6 +324,7 @@ int cmd_phantom(const Args& a) {
 
 int main(int argc, char** argv) {
     try {
+        if (argc >= 2 && std::string(argv[1]) == "bench") return cmd_bench(argc, argv);
         Args a = parse_args(argc, argv);
         if (a.command.empty() || a.command == "help" || a.command == "--help" ||
             a.command == "-h" || a.flag("--help") || a.flag("-h")) {

@@ -1,0 +1,53 @@
+// The benchmark in its short mode checks its own output: every configuration produced a
+// frame, a finite error and a CSV row, and mvr's images agree with the reference. No timed
+// assertions: speed is the benchmark's report, not a test.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "tests/test_util.h"
+#include "ui/bench/bench.h"
+
+using namespace mvr;
+namespace tu = mvr::testing;
+
+TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
+    BenchOptions o;
+    o.quick = true;
+    o.width = o.height = 64;
+    o.frames = 2;
+    o.cube_size = 24;
+    o.gaps = {-0.5, 0.0, 2.0};
+    o.ks = {10, 40};
+    o.reference_refine = 2;
+    std::ostringstream log;
+    BenchReport r = run_bench(o, log);
+    // 2 counts x 3 gaps x (mvr-cpu, vtk-multivolume, vtk-separate) + 2 K values x mvr-cpu.
+    ASSERT_EQ(r.rows.size(), 2u * 3u * 3u + 2u);
+    for (const auto& row : r.rows) {
+        SCOPED_TRACE(row.backend + " gap " + std::to_string(row.gap));
+        EXPECT_GT(row.fps, 0);
+        EXPECT_TRUE(std::isfinite(row.error.rmse));
+        EXPECT_EQ(row.error.nan_count, 0u);
+        if (row.backend == "mvr-cpu") {
+            // Agreement with the reference (2x finer here, double precision), stated: RMSE 0.02.
+            // The ramp reaches opacity 1 on one face (an infinitely stiff medium), so pixels
+            // whose rays graze that face differ between step sizes; at 64x64 with 24^3 cubes
+            // they are many (measured RMSE 0.010-0.011).
+            EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
+            EXPECT_GT(row.samples_per_pixel, 0);
+        }
+        if (row.backend == "vtk-multivolume") EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
+    }
+    std::string dir = tu::temp_dir("bench");
+    write_bench_csv(r, dir + "/bench.csv");
+    std::string csv = tu::read_text(dir + "/bench.csv");
+    size_t lines = 0;
+    for (char c : csv) lines += c == '\n';
+    EXPECT_EQ(lines, r.rows.size() + 1);
+    plot_bench(r, dir);
+    EXPECT_FALSE(tu::read_text(dir + "/fps_vs_distance_2_cubes.png").empty());
+    EXPECT_FALSE(tu::read_text(dir + "/fps_vs_k.png").empty());
+    EXPECT_NE(r.table().find("cpu/multi"), std::string::npos);
+}

@@ -1,0 +1,408 @@
+#include "ui/bench/bench.h"
+
+#include <vtkCamera.h>
+#include <vtkGPUVolumeRayCastMapper.h>
+#include <vtkImageData.h>
+#include <vtkMatrix4x4.h>
+#include <vtkMultiVolume.h>
+#include <vtkNew.h>
+#include <vtkOpenGLRenderWindow.h>
+#include <vtkRenderWindow.h>
+#include <vtkRenderer.h>
+#include <vtkVolume.h>
+#include <vtkVolumeProperty.h>
+#include <vtkWindowToImageFilter.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <set>
+#include <ostream>
+#include <sstream>
+#include <thread>
+
+#include "plugin/base/error.h"
+#include "plugin/vtk/vtk_convert.h"
+#include "plugin/vtk/vtk_scene.h"
+#include "ui/bench/plot.h"
+#include "ui/scene/builders.h"
+
+namespace mvr {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double median(std::vector<double> v) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string cpu_name() {
+    std::ifstream in("/proc/cpuinfo");
+    std::string line;
+    while (std::getline(in, line))
+        if (line.rfind("model name", 0) == 0) {
+            auto p = line.find(':');
+            return p == std::string::npos ? line : line.substr(p + 2);
+        }
+    return "unknown CPU";
+}
+
+// The camera of frame f: the base camera turned about its view up around the focal point,
+// 1.5 degrees per frame, so every frame sees the scene from a new angle.
+Camera frame_camera(const Camera& base, int f) {
+    Camera c = base;
+    Mat4 r = Mat4::translate(base.focal_point) * Mat4::rotate(1.5 * f, base.view_up) *
+             Mat4::translate(-base.focal_point);
+    c.position = r.point(base.position);
+    return c;
+}
+
+struct VtkRig {
+    vtkNew<vtkRenderWindow> win;
+    vtkNew<vtkRenderer> ren;
+    VtkRig(int w, int h) {
+        win->SetOffScreenRendering(1);
+        win->SetSize(w, h);
+        win->SetMultiSamples(0);
+        ren->SetBackground(0, 0, 0);
+        win->AddRenderer(ren);
+    }
+    void frame(const Camera& c) {
+        vtkconv::camera_to_vtk(c, ren->GetActiveCamera());
+        ren->ResetCameraClippingRange();
+        win->Render();
+        win->WaitForCompletion();
+    }
+    Image grab() {
+        vtkNew<vtkWindowToImageFilter> f;
+        f->SetInput(win);
+        f->SetInputBufferTypeToRGB();
+        f->ReadFrontBufferOff();
+        f->ShouldRerenderOff();
+        f->Update();
+        vtkImageData* im = f->GetOutput();
+        int d[3];
+        im->GetDimensions(d);
+        Image out(d[0], d[1]);
+        auto* p = static_cast<unsigned char*>(im->GetScalarPointer());
+        for (int y = 0; y < d[1]; ++y)
+            for (int x = 0; x < d[0]; ++x) {
+                const unsigned char* s = p + (static_cast<size_t>(y) * d[0] + x) * 3;
+                float* o = out.pixel(x, d[1] - 1 - y);
+                for (int c = 0; c < 3; ++c) o[c] = s[c] / 255.0f;
+                o[3] = 1;
+            }
+        return out;
+    }
+    std::string renderer() {
+        auto* gl = vtkOpenGLRenderWindow::SafeDownCast(win);
+        if (!gl) return "unknown GL";
+        std::string caps = gl->ReportCapabilities();
+        auto line = [&](const std::string& key) {
+            auto p = caps.find(key);
+            if (p == std::string::npos) return std::string();
+            auto e = caps.find('\n', p);
+            return caps.substr(p + key.size(), e - p - key.size());
+        };
+        return line("OpenGL renderer string:  ") + ", " + line("OpenGL version string:  ");
+    }
+};
+
+Image opaque(const Image& premult) {
+    const float black[3] = {0, 0, 0};
+    return over_background(premult, black);
+}
+
+struct Config {
+    int count;
+    double gap;
+    int k;
+    std::string experiment;
+};
+
+// Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
+// parallel camera, a faint constant opacity so no ray terminates.
+double measure_throughput(int size, int threads_hint) {
+    CubesDesc d;
+    d.count = 1;
+    d.size = size;
+    CubesScene cs = make_cubes(d);
+    cs.volumes[0].tf.opacity = {{0, 0.001}, {1, 0.001}};
+    Camera cam;
+    double c = (size - 1) / 2.0;
+    cam.focal_point = {c, c, c};
+    cam.position = {-10.0 * size, c, c};
+    cam.view_up = {0, 0, 1};
+    cam.parallel = true;
+    cam.parallel_scale = 0.49 * (size - 1);
+    RenderSettings st;
+    st.width = st.height = 256;
+    st.sample_distance = 1.0;
+    st.threads = threads_hint;
+    std::vector<double> rates;
+    for (int i = 0; i < 5; ++i) {
+        RenderStats s;
+        render_cpu(cs.volumes, cam, st, &s);
+        rates.push_back(s.samples / std::max(1e-9, s.seconds));
+    }
+    return median(rates);
+}
+
+}  // namespace
+
+BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
+    BenchReport rep;
+    std::vector<Config> configs;
+    for (int n : o.counts)
+        for (double g : o.gaps) configs.push_back({n, g, o.default_k, "distance"});
+    for (int k : o.ks) configs.push_back({2, 0.0, k, "k-sweep"});
+
+    rep.kernel_throughput = measure_throughput(std::min(o.cube_size, 128), 0);
+    std::unique_ptr<VtkRig> probe;
+    std::string gl = "no GL (VTK part skipped)";
+    if (o.vtk) {
+        probe = std::make_unique<VtkRig>(64, 64);
+        probe->win->Render();
+        gl = probe->renderer();
+    }
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "%s, %u hardware threads; GL: %s", cpu_name().c_str(),
+                  std::thread::hardware_concurrency(), gl.c_str());
+    rep.machine = buf;
+    log << "machine: " << rep.machine << "\n";
+    log << "mvr-cpu kernel throughput on long rays: " << rep.kernel_throughput / 1e6 << " M samples/s\n";
+
+    for (const Config& cf : configs) {
+        CubesDesc d;
+        d.count = cf.count;
+        d.size = o.cube_size;
+        d.gap = cf.gap;
+        CubesScene cs = make_cubes(d);
+        CameraDesc cd;
+        cd.view = "anterior";
+        cd.azimuth = 30;
+        cd.elevation = 20;
+        Camera base = scene_camera(cd, cs.volumes, static_cast<double>(o.width) / o.height);
+        RenderSettings st;
+        st.width = o.width;
+        st.height = o.height;
+        st.sample_distance = 1.0;
+        st.subspace_length = cf.k;
+        bool overlapping = false;
+        for (size_t a = 0; a < cs.volumes.size(); ++a)
+            for (size_t b = a + 1; b < cs.volumes.size(); ++b)
+                overlapping |= volumes_overlap(cs.volumes[a], cs.volumes[b]);
+        ReferenceSettings rs;
+        rs.refine = o.reference_refine;
+        Image ref = opaque(render_reference(cs.volumes, base, st, rs));
+        auto row = [&](const std::string& backend) {
+            BenchRow r;
+            r.experiment = cf.experiment;
+            r.count = cf.count;
+            r.gap = cf.gap;
+            r.backend = backend;
+            r.k = cf.k;
+            r.width = o.width;
+            r.height = o.height;
+            r.frames = o.frames;
+            return r;
+        };
+
+        {  // mvr CPU backend
+            BenchRow r = row("mvr-cpu");
+            r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
+            std::vector<double> ms;
+            double samples = 0;
+            for (int f = 0; f < o.frames; ++f) {
+                RenderStats s;
+                render_cpu(cs.volumes, frame_camera(base, f), st, &s);
+                ms.push_back(s.seconds * 1e3);
+                samples += s.samples;
+            }
+            r.median_ms = median(ms);
+            r.fps = 1e3 / r.median_ms;
+            r.samples_per_pixel = samples / o.frames / (double(o.width) * o.height);
+            r.floor_ms = samples / o.frames / rep.kernel_throughput * 1e3;
+            rep.rows.push_back(r);
+        }
+        if (o.vtk && cf.experiment == "distance") {
+            for (int separate = 0; separate < 2; ++separate) {
+                BenchRow r = row(separate ? "vtk-separate" : "vtk-multivolume");
+                r.correct = !(separate && overlapping);
+                VtkRig rig(o.width, o.height);
+                std::vector<vtkSmartPointer<vtkGPUVolumeRayCastMapper>> mappers;
+                vtkconv::VtkVolumes parts;
+                std::vector<vtkSmartPointer<vtkVolume>> vols;
+                if (!separate) {
+                    auto m = vtkSmartPointer<vtkGPUVolumeRayCastMapper>::New();
+                    m->SetSampleDistance(static_cast<float>(st.sample_distance));
+                    m->AutoAdjustSampleDistancesOff();
+                    parts = vtkconv::make_vtk_volumes(cs.volumes, m);
+                    rig.ren->AddVolume(parts.multi);
+                    mappers.push_back(m);
+                } else {
+                    for (const auto& v : cs.volumes) {
+                        auto m = vtkSmartPointer<vtkGPUVolumeRayCastMapper>::New();
+                        m->SetSampleDistance(static_cast<float>(st.sample_distance));
+                        m->AutoAdjustSampleDistancesOff();
+                        auto p = vtkconv::make_vtk_volumes({v}, m);  // one port
+                        auto vol = vtkSmartPointer<vtkVolume>::New();
+                        vol->SetMapper(m);
+                        vol->SetProperty(p.volumes[0]->GetProperty());
+                        vol->SetUserMatrix(p.volumes[0]->GetUserMatrix());
+                        rig.ren->AddVolume(vol);
+                        mappers.push_back(m);
+                        vols.push_back(vol);
+                        parts.images.push_back(p.images[0]);
+                    }
+                }
+                rig.frame(base);  // warm-up: shader compilation, texture upload
+                r.error = image_error(rig.grab(), ref);
+                std::vector<double> ms;
+                for (int f = 0; f < o.frames; ++f) {
+                    auto t0 = Clock::now();
+                    rig.frame(frame_camera(base, f));
+                    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+                }
+                r.median_ms = median(ms);
+                r.fps = 1e3 / r.median_ms;
+                rep.rows.push_back(r);
+            }
+        }
+        for (auto it = rep.rows.end() - (o.vtk && cf.experiment == "distance" ? 3 : 1); it != rep.rows.end(); ++it) {
+            std::snprintf(buf, sizeof buf,
+                          "%-9s %d cubes gap %5.2f K %3d  %-16s %9.2f ms %8.2f fps  spp %7.2f  rmse %.4f max %.3f%s\n",
+                          it->experiment.c_str(), it->count, it->gap, it->k, it->backend.c_str(), it->median_ms,
+                          it->fps, it->samples_per_pixel, it->error.rmse, it->error.max_abs,
+                          it->correct ? "" : "  (wrong where volumes overlap)");
+            log << buf << std::flush;
+        }
+    }
+    return rep;
+}
+
+std::string BenchReport::table() const {
+    std::ostringstream out;
+    char buf[512];
+    out << "machine: " << machine << "\n";
+    std::snprintf(buf, sizeof buf, "mvr-cpu kernel throughput (long rays): %.1f M samples/s\n\n",
+                  kernel_throughput / 1e6);
+    out << buf;
+    out << "cubes gap  | mvr-cpu fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  frame/floor\n";
+    std::map<std::pair<int, double>, std::map<std::string, const BenchRow*>> by;
+    for (const auto& r : rows)
+        if (r.experiment == "distance") by[{r.count, r.gap}][r.backend] = &r;
+    int misses = 0;
+    std::string missed;
+    for (const auto& [key, m] : by) {
+        auto get = [&](const char* b) -> const BenchRow* {
+            auto it = m.find(b);
+            return it == m.end() ? nullptr : it->second;
+        };
+        const BenchRow *c = get("mvr-cpu"), *vm = get("vtk-multivolume"), *vs = get("vtk-separate");
+        if (!c) continue;
+        double rm = vm ? c->fps / vm->fps : NAN, rs = vs ? c->fps / vs->fps : NAN;
+        double fl = c->floor_ms > 0 ? c->median_ms / c->floor_ms : NAN;
+        std::snprintf(buf, sizeof buf,
+                      "%d   %5.2f  | %9.1f  %.4f  | %9.2f  %.4f  | %9.1f  %.4f%s | %8.1fx %7.2fx %8.2fx\n",
+                      key.first, key.second, c->fps, c->error.rmse, vm ? vm->fps : NAN,
+                      vm ? vm->error.rmse : NAN, vs ? vs->fps : NAN, vs ? vs->error.rmse : NAN,
+                      vs && !vs->correct ? "*" : " ", rm, rs, fl);
+        out << buf;
+        // Targets (issue 5): 50x multi at 50% overlap, 100x touching and at every gap;
+        // 2x separate volumes where they are correct; within 3x of the floor.
+        double need = key.second < 0 ? 50 : 100;
+        auto miss = [&](const std::string& what) {
+            ++misses;
+            missed += "  " + what + "\n";
+        };
+        char w[200];
+        if (vm && rm < need) {
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: cpu/vtk-multi %.1fx < %.0fx (%.0f%% short)", key.first, key.second, rm, need, 100 * (1 - rm / need));
+            miss(w);
+        }
+        if (vs && vs->correct && rs < 2) {
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: cpu/vtk-separate %.2fx < 2x", key.first, key.second, rs);
+            miss(w);
+        }
+        if (fl > 3) {
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: frame %.2fx the floor > 3x", key.first, key.second, fl);
+            miss(w);
+        }
+    }
+    out << "(* vtk-separate is wrong where volumes overlap: it composites whole volumes in depth order)\n";
+    out << "\nK sweep (2 cubes, touching):\n";
+    for (const auto& r : rows)
+        if (r.experiment == "k-sweep") {
+            std::snprintf(buf, sizeof buf, "  K %3d: %8.1f fps, %.2f samples/pixel, rmse %.4f\n", r.k, r.fps,
+                          r.samples_per_pixel, r.error.rmse);
+            out << buf;
+        }
+    out << "\n" << (misses ? "targets NOT met (" + std::to_string(misses) + "):\n" + missed : std::string("all CPU targets met\n"));
+    return out.str();
+}
+
+void write_bench_csv(const BenchReport& r, const std::string& path) {
+    std::ofstream out(path);
+    if (!out) fail(path + ": cannot write");
+    out << "experiment,count,gap,backend,k,width,height,frames,median_ms,fps,samples_per_pixel,floor_ms,rmse,max_abs,psnr,correct\n";
+    for (const auto& x : r.rows) {
+        char buf[512];
+        std::snprintf(buf, sizeof buf, "%s,%d,%g,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.6g,%.6g,%.3f,%d\n",
+                      x.experiment.c_str(), x.count, x.gap, x.backend.c_str(), x.k, x.width, x.height,
+                      x.frames, x.median_ms, x.fps, x.samples_per_pixel, x.floor_ms, x.error.rmse,
+                      x.error.max_abs, x.error.psnr, x.correct ? 1 : 0);
+        out << buf;
+    }
+}
+
+void plot_bench(const BenchReport& r, const std::string& dir) {
+    const std::map<std::string, std::array<int, 3>> colours = {
+        {"mvr-cpu", {200, 40, 40}}, {"mvr-gl", {230, 140, 20}}, {"vtk-multivolume", {40, 80, 200}},
+        {"vtk-separate", {120, 120, 120}}};
+    std::set<int> counts;
+    for (const auto& x : r.rows) counts.insert(x.count);
+    for (int n : counts) {
+        Plot p;
+        p.title = "fps against distance, " + std::to_string(n) + " cubes (gap in cube sizes; -0.5 = 50% overlap)";
+        p.xlabel = "gap between cubes (cube sizes)";
+        p.ylabel = "frames per second (log)";
+        p.log_y = true;
+        std::map<std::string, PlotSeries> s;
+        for (const auto& x : r.rows) {
+            if (x.experiment != "distance" || x.count != n) continue;
+            auto& ser = s[x.backend];
+            ser.name = x.backend;
+            auto it = colours.find(x.backend);
+            if (it != colours.end()) ser.rgb = it->second;
+            ser.dashed = x.backend == "vtk-separate";
+            ser.points.emplace_back(x.gap, x.fps);
+        }
+        for (auto& kv : s) p.series.push_back(kv.second);
+        write_plot(p, dir + "/fps_vs_distance_" + std::to_string(n) + "_cubes.png");
+    }
+    Plot k;
+    k.title = "fps against the sample array length K (2 cubes, touching)";
+    k.xlabel = "K (samples per subspace)";
+    k.ylabel = "frames per second";
+    std::map<std::string, PlotSeries> s;
+    for (const auto& x : r.rows) {
+        if (x.experiment != "k-sweep") continue;
+        auto& ser = s[x.backend];
+        ser.name = x.backend;
+        auto it = colours.find(x.backend);
+        if (it != colours.end()) ser.rgb = it->second;
+        ser.points.emplace_back(x.k, x.fps);
+    }
+    for (auto& kv : s) k.series.push_back(kv.second);
+    write_plot(k, dir + "/fps_vs_k.png");
+}
+
+}  // namespace mvr

@@ -1,0 +1,61 @@
+// mvr bench: runs the benchmark and writes its CSV, plots and table.
+//   mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+
+#include "plugin/base/error.h"
+#include "ui/bench/bench.h"
+
+namespace mvr {
+
+int cmd_bench(int argc, char** argv) {
+    BenchOptions o;
+    for (int i = 2; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) fail(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--quick") {
+            o.quick = true;
+        } else if (a == "--out") {
+            o.out_dir = value();
+        } else if (a == "--frames") {
+            o.frames = std::stoi(value());
+        } else if (a == "--size") {
+            std::string s = value();
+            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
+                fail("--size must be WxH");
+        } else if (a == "--no-vtk") {
+            o.vtk = false;
+        } else {
+            fail("unknown bench option " + a +
+                 " (--quick, --out DIR, --frames N, --size WxH, --no-vtk)");
+        }
+    }
+    if (o.quick) {
+        // CI: every code path, small and fast; figures from it are not benchmark results.
+        o.width = o.height = 96;
+        o.frames = std::min(o.frames, 3);
+        o.cube_size = 32;
+        o.gaps = {-0.5, 0.0, 2.0};
+        o.ks = {10, 40};
+        o.reference_refine = 2;
+    }
+    std::filesystem::create_directories(o.out_dir);
+    BenchReport r = run_bench(o, std::cerr);
+    write_bench_csv(r, o.out_dir + "/bench.csv");
+    plot_bench(r, o.out_dir);
+    std::string table = r.table();
+    std::ofstream(o.out_dir + "/bench.txt") << table;
+    std::fputs(table.c_str(), stdout);
+    std::printf("\nwrote %s/bench.csv, bench.txt and plots (fps_vs_distance_*.png, fps_vs_k.png)\n",
+                o.out_dir.c_str());
+    return 0;
+}
+
+}  // namespace mvr
