@@ -5,6 +5,11 @@ add_library(mvr_base STATIC base/error.cpp base/math.cpp base/json.cpp)
 # check below fails the build if a VTK include slips in.
 file(GLOB MVR_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
 add_library(mvr_core STATIC ${MVR_CORE_SOURCES})
-target_link_libraries(mvr_core PUBLIC mvr_tf mvr_base Threads::Threads)
+# Highway: SIMD with run-time dispatch (kernel_simd.cpp is compiled once per instruction set).
+find_path(HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
+find_library(HWY_LIBRARY hwy REQUIRED)
+find_library(HWY_CONTRIB_LIBRARY hwy_contrib REQUIRED)
+target_include_directories(mvr_core PRIVATE ${HWY_INCLUDE_DIR})
+target_link_libraries(mvr_core PUBLIC mvr_tf mvr_base Threads::Threads PRIVATE ${HWY_LIBRARY} ${HWY_CONTRIB_LIBRARY})
 
 add_subdirectory(vtk)

@@ -8,6 +8,8 @@ PACKAGES=(
   build-essential cmake pkg-config git
   # rendering and VTK adapter (VTK 9.1; X only, so tests run under Xvfb)
   libvtk9-dev xvfb xauth
+  # SIMD with run-time dispatch (Highway) for the CPU kernel
+  libhwy-dev
   # image stacks (PNG/TIFF/BMP slices) and PNG output
   libopencv-imgcodecs-dev libopencv-imgproc-dev libopencv-core-dev
   # .nii.gz and gzip-encoded NRRD
@@ -18,6 +20,8 @@ PACKAGES=(
   libglfw3-dev libimgui-dev
   # DICOM (CT series, DICOMDIR, SEG; JPEG, JPEG-LS, RLE decoders) -- see docs/dicom.md
   libdcmtk-dev
+  # JPEG 2000 DICOM frames (DCMTK's free edition has no JPEG 2000 codec) -- see docs/dicom.md
+  libopenjp2-7-dev
   # real medical files used by the tests (NIfTI from nibabel, MR NIfTI + label maps from ITK,
   # DICOM in many transfer syntaxes from pydicom)
   python3-nibabel insighttoolkit5-examples python3-pydicom

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "plugin/base/error.h"
+#include "plugin/core/kernel.h"
 
 namespace mvr {
 
@@ -33,12 +34,14 @@ bool parse_overlap(const std::string& s, OverlapMode* out) {
 std::string RenderStats::str() const {
     char buf[256];
     std::snprintf(buf, sizeof buf,
-                  "%.1f ms, %llu rays, %llu samples (%.1f per ray), %llu subspaces, %llu skipped, "
-                  "%llu rays terminated early",
-                  seconds * 1e3, static_cast<unsigned long long>(rays),
+                  "%.1f ms (%s), %llu rays, %llu samples (%.1f per ray, %.3fx the samples needed), "
+                  "%llu subspaces (%llu with one volume), %llu skipped, %llu rays terminated early",
+                  seconds * 1e3, simd.c_str(), static_cast<unsigned long long>(rays),
                   static_cast<unsigned long long>(samples),
                   rays ? static_cast<double>(samples) / rays : 0.0,
+                  samples_needed ? static_cast<double>(samples) / samples_needed : 1.0,
                   static_cast<unsigned long long>(subspaces),
+                  static_cast<unsigned long long>(single_volume_subspaces),
                   static_cast<unsigned long long>(subspaces_skipped),
                   static_cast<unsigned long long>(terminated));
     return buf;
@@ -72,105 +75,23 @@ RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], con
     return iv;
 }
 
+namespace kernel {
+
+void Slots::reset(int n) {
+    std::fill_n(r.begin(), n, 0.f);
+    std::fill_n(g.begin(), n, 0.f);
+    std::fill_n(b.begin(), n, 0.f);
+    std::fill_n(w.begin(), n, 0.f);
+    std::fill_n(t.begin(), n, 1.f);
+}
+
 namespace {
-
-// Optical depth that stands for an opaque sample: exp(-kTauMax) is 0 in float, and the finite
-// value keeps colour weights (tau_v / sum tau) defined when a sample is fully opaque.
-constexpr float kTauMax = 1e4f;
-
-// Length of sample k's segment inside [t0, t1].
-inline double segment_length(int64_t k, double ds, double t0, double t1) {
-    double a = std::max(t0, (static_cast<double>(k) - 0.5) * ds);
-    double b = std::min(t1, (static_cast<double>(k) + 0.5) * ds);
-    return std::max(0.0, b - a);
+std::atomic<bool> g_simd{true};
 }
+void set_simd_enabled(bool on) { g_simd = on; }
+bool simd_enabled() { return g_simd; }
 
-// Transfer-function table over the TF's own point range (outside it the TF is constant, so
-// clamping the index is exact). Entry i holds colour, step opacity for a full step, the
-// opacity per unit distance and the optical depth of a full step.
-struct Lut {
-    int n = 1;
-    float scale = 0, bias = 0.5f;  // entry = stored * scale + bias, truncated
-    std::vector<float> rgba;       // r, g, b, alpha(ds)
-    std::vector<float> opacity;    // a per unit distance
-    std::vector<float> tau;        // optical depth of a full step (capped)
-};
-
-Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
-    Lut L;
-    double lo, hi;
-    tf.range(&lo, &hi);
-    if (!(hi > lo)) n = 1;
-    L.n = std::max(1, n);
-    L.rgba.resize(static_cast<size_t>(L.n) * 4);
-    L.opacity.resize(L.n);
-    L.tau.resize(L.n);
-    for (int i = 0; i < L.n; ++i) {
-        double s = L.n == 1 ? lo : lo + (hi - lo) * i / (L.n - 1);
-        Rgb c = tf.color_at(s);
-        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
-        double alpha = alphaFromOpacity(a, ds, tf.unit_distance);
-        double tau = a >= 1.0 ? kTauMax : std::min<double>(kTauMax, -(ds / tf.unit_distance) * std::log1p(-a));
-        L.rgba[i * 4 + 0] = static_cast<float>(std::clamp(c.r, 0.0, 1.0));
-        L.rgba[i * 4 + 1] = static_cast<float>(std::clamp(c.g, 0.0, 1.0));
-        L.rgba[i * 4 + 2] = static_cast<float>(std::clamp(c.b, 0.0, 1.0));
-        L.rgba[i * 4 + 3] = static_cast<float>(alpha);
-        L.opacity[i] = static_cast<float>(a);
-        L.tau[i] = static_cast<float>(tau);
-    }
-    if (L.n > 1) {
-        double k = (L.n - 1) / (hi - lo);
-        L.scale = static_cast<float>(g.rescale_slope * k);
-        L.bias = static_cast<float>((g.rescale_intercept - lo) * k + 0.5);
-    }
-    return L;
-}
-
-struct VolumeSetup;
-
-// One contiguous run of samples of one volume within a subspace.
-struct Run {
-    double p[3];      // index-space position of the run's first sample
-    double step[3];   // index-space step per sample
-    int64_t k0;       // global sample index of the first sample
-    int n;            // samples in the run
-    int slot0;        // slot of the first sample
-    int64_t kb, ke;   // the volume's first and last sample on this ray
-    float len_b, len_e;  // partial segment lengths of samples kb and ke
-};
-
-// Sample array of one subspace, structure of arrays. Sequential mode keeps premultiplied
-// colour in r,g,b and opacity in w. Weighted/extinction keep sum(w_v c_v) in r,g,b, sum(w_v)
-// in w and prod(1 - alpha_v) in t, with w_v = alpha_v (weighted) or tau_v (extinction).
-struct Slots {
-    std::vector<float> r, g, b, w, t;
-    explicit Slots(int K) : r(K, 0.f), g(K, 0.f), b(K, 0.f), w(K, 0.f), t(K, 1.f) {}
-    void reset(int n) {
-        std::fill_n(r.begin(), n, 0.f);
-        std::fill_n(g.begin(), n, 0.f);
-        std::fill_n(b.begin(), n, 0.f);
-        std::fill_n(w.begin(), n, 0.f);
-        std::fill_n(t.begin(), n, 1.f);
-    }
-};
-
-using SampleFn = void (*)(const VolumeSetup&, const Run&, Slots&);
-
-struct VolumeSetup {
-    Mat4 world_to_index;
-    double lo[3], hi[3];
-    float flo[3], fhi[3];
-    const uint8_t* voxels = nullptr;
-    int dims[3];
-    size_t sy, sz;
-    const uint8_t* mask = nullptr;
-    int mdims[3] = {0, 0, 0};
-    size_t msy = 0, msz = 0;
-    float mlo[3] = {0, 0, 0};
-    Lut lut;
-    float ds = 1, inv_unit = 1;
-    SampleFn fn = nullptr;
-};
+namespace {
 
 // Clamped cell lookup along one axis: voxel indices i0, i1 and the weight of i1.
 inline void cell(float x, int n, int& i0, int& i1, float& f) {
@@ -189,28 +110,25 @@ inline void cell(float x, int n, int& i0, int& i1, float& f) {
 }
 
 template <typename T>
-inline float trilinear(const T* d, size_t sy, size_t sz, const int dims[3], float x, float y,
+inline float trilinear(const T* d, int64_t sy, int64_t sz, const int dims[3], float x, float y,
                        float z) {
     int i0, i1, j0, j1, k0, k1;
     float fx, fy, fz;
     cell(x, dims[0], i0, i1, fx);
     cell(y, dims[1], j0, j1, fy);
     cell(z, dims[2], k0, k1, fz);
-    const T* p00 = d + k0 * sz + j0 * sy;
-    const T* p01 = d + k0 * sz + j1 * sy;
-    const T* p10 = d + k1 * sz + j0 * sy;
-    const T* p11 = d + k1 * sz + j1 * sy;
-    float c00 = static_cast<float>(p00[i0]) + fx * (static_cast<float>(p00[i1]) - static_cast<float>(p00[i0]));
-    float c01 = static_cast<float>(p01[i0]) + fx * (static_cast<float>(p01[i1]) - static_cast<float>(p01[i0]));
-    float c10 = static_cast<float>(p10[i0]) + fx * (static_cast<float>(p10[i1]) - static_cast<float>(p10[i0]));
-    float c11 = static_cast<float>(p11[i0]) + fx * (static_cast<float>(p11[i1]) - static_cast<float>(p11[i0]));
-    float c0 = c00 + fy * (c01 - c00);
-    float c1 = c10 + fy * (c11 - c10);
+    auto at = [&](int i, int j, int k) { return static_cast<float>(d[k * sz + j * sy + i]); };
+    float c00 = at(i0, j0, k0) + fx * (at(i1, j0, k0) - at(i0, j0, k0));
+    float c10 = at(i0, j1, k0) + fx * (at(i1, j1, k0) - at(i0, j1, k0));
+    float c01 = at(i0, j0, k1) + fx * (at(i1, j0, k1) - at(i0, j0, k1));
+    float c11 = at(i0, j1, k1) + fx * (at(i1, j1, k1) - at(i0, j1, k1));
+    float c0 = c00 + fy * (c10 - c00);
+    float c1 = c01 + fy * (c11 - c01);
     return c0 + fz * (c1 - c0);
 }
 
 template <typename T>
-inline float nearest(const T* d, size_t sy, size_t sz, const int dims[3], float x, float y,
+inline float nearest(const T* d, int64_t sy, int64_t sz, const int dims[3], float x, float y,
                      float z) {
     int i = std::clamp(static_cast<int>(std::floor(x + 0.5f)), 0, dims[0] - 1);
     int j = std::clamp(static_cast<int>(std::floor(y + 0.5f)), 0, dims[1] - 1);
@@ -218,8 +136,8 @@ inline float nearest(const T* d, size_t sy, size_t sz, const int dims[3], float 
     return static_cast<float>(d[k * sz + j * sy + i]);
 }
 
-template <typename T, bool kLinear, bool kMask, OverlapMode kMode>
-void sample_run(const VolumeSetup& v, const Run& run, Slots& s) {
+template <typename T, bool kLinear, bool kMask>
+void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const T* vox = reinterpret_cast<const T*>(v.voxels);
     const Lut& L = v.lut;
     const float maxi = static_cast<float>(L.n - 1);
@@ -232,9 +150,9 @@ void sample_run(const VolumeSetup& v, const Run& run, Slots& s) {
         const float fi = static_cast<float>(i);
         // Positions are computed from the run start (no accumulated drift) and clamped into
         // the box: end samples may sit up to half a step outside it.
-        float x = std::clamp(px + fi * sx, v.flo[0], v.fhi[0]);
-        float y = std::clamp(py + fi * sy, v.flo[1], v.fhi[1]);
-        float z = std::clamp(pz + fi * sz, v.flo[2], v.fhi[2]);
+        float x = std::clamp(std::fma(fi, sx, px), v.flo[0], v.fhi[0]);
+        float y = std::clamp(std::fma(fi, sy, py), v.flo[1], v.fhi[1]);
+        float z = std::clamp(std::fma(fi, sz, pz), v.flo[2], v.fhi[2]);
         float val = kLinear ? trilinear(vox, v.sy, v.sz, v.dims, x, y, z)
                             : nearest(vox, v.sy, v.sz, v.dims, x, y, z);
         if constexpr (!std::numeric_limits<T>::is_integer) {
@@ -248,9 +166,7 @@ void sample_run(const VolumeSetup& v, const Run& run, Slots& s) {
                 (1.0f / 255.0f);
             if (!(m > 0.0f)) continue;
         }
-        float e = std::clamp(val * L.scale + L.bias, 0.0f, maxi);
-        const int idx = static_cast<int>(e);
-        const float* c = &L.rgba[static_cast<size_t>(idx) * 4];
+        const int idx = static_cast<int>(std::clamp(val * L.scale + L.bias, 0.0f, maxi));
         float len = v.ds;
         bool partial = false;
         if (k == run.kb) len = run.len_b, partial = true;
@@ -258,10 +174,10 @@ void sample_run(const VolumeSetup& v, const Run& run, Slots& s) {
         const int j = run.slot0 + i;
         float alpha, tau = 0;
         if (!partial && (!kMask || m >= 1.0f)) {
-            alpha = c[3];
-            if constexpr (kMode == OverlapMode::Extinction) tau = L.tau[idx];
+            alpha = L.alpha(idx);
+            tau = L.tau(idx);
         } else {
-            float a = L.opacity[idx] * std::min(m, 1.0f);
+            float a = L.opacity(idx) * std::min(m, 1.0f);
             if (a >= 1.0f) {
                 alpha = len > 0 ? 1.0f : 0.0f;
                 tau = len > 0 ? kTauMax : 0.0f;
@@ -271,60 +187,51 @@ void sample_run(const VolumeSetup& v, const Run& run, Slots& s) {
             }
         }
         if (!(alpha > 0.0f)) continue;
-        if constexpr (kMode == OverlapMode::Sequential) {
+        const float cr = L.r(idx), cg = L.g(idx), cb = L.b(idx);
+        if (mode == OverlapMode::Sequential) {
             float w = (1.0f - s.w[j]) * alpha;
-            s.r[j] += w * c[0];
-            s.g[j] += w * c[1];
-            s.b[j] += w * c[2];
+            s.r[j] += w * cr;
+            s.g[j] += w * cg;
+            s.b[j] += w * cb;
             s.w[j] += w;
         } else {
-            float w = kMode == OverlapMode::Weighted ? alpha : tau;
-            s.r[j] += w * c[0];
-            s.g[j] += w * c[1];
-            s.b[j] += w * c[2];
+            float w = mode == OverlapMode::Weighted ? alpha : tau;
+            s.r[j] += w * cr;
+            s.g[j] += w * cg;
+            s.b[j] += w * cb;
             s.w[j] += w;
             s.t[j] *= 1.0f - alpha;
         }
     }
 }
 
-template <typename T, OverlapMode kMode>
-SampleFn pick3(bool linear, bool mask) {
-    if (linear) return mask ? &sample_run<T, true, true, kMode> : &sample_run<T, true, false, kMode>;
-    return mask ? &sample_run<T, false, true, kMode> : &sample_run<T, false, false, kMode>;
+template <typename T>
+void scalar_type(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
+    if (v.linear)
+        v.mask ? scalar_run<T, true, true>(v, r, s, m) : scalar_run<T, true, false>(v, r, s, m);
+    else
+        v.mask ? scalar_run<T, false, true>(v, r, s, m) : scalar_run<T, false, false>(v, r, s, m);
 }
 
-template <OverlapMode kMode>
-SampleFn pick2(ScalarType t, bool linear, bool mask) {
-    switch (t) {
-        case ScalarType::UInt8: return pick3<uint8_t, kMode>(linear, mask);
-        case ScalarType::Int8: return pick3<int8_t, kMode>(linear, mask);
-        case ScalarType::UInt16: return pick3<uint16_t, kMode>(linear, mask);
-        case ScalarType::Int16: return pick3<int16_t, kMode>(linear, mask);
-        case ScalarType::UInt32: return pick3<uint32_t, kMode>(linear, mask);
-        case ScalarType::Int32: return pick3<int32_t, kMode>(linear, mask);
-        case ScalarType::Float32: return pick3<float, kMode>(linear, mask);
-        case ScalarType::Float64: return pick3<double, kMode>(linear, mask);
+}  // namespace
+
+void sample_run_scalar(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
+    switch (v.type) {
+        case ScalarType::UInt8: return scalar_type<uint8_t>(v, r, s, m);
+        case ScalarType::Int8: return scalar_type<int8_t>(v, r, s, m);
+        case ScalarType::UInt16: return scalar_type<uint16_t>(v, r, s, m);
+        case ScalarType::Int16: return scalar_type<int16_t>(v, r, s, m);
+        case ScalarType::UInt32: return scalar_type<uint32_t>(v, r, s, m);
+        case ScalarType::Int32: return scalar_type<int32_t>(v, r, s, m);
+        case ScalarType::Float32: return scalar_type<float>(v, r, s, m);
+        case ScalarType::Float64: return scalar_type<double>(v, r, s, m);
     }
-    return nullptr;
 }
 
-SampleFn pick(OverlapMode m, ScalarType t, bool linear, bool mask) {
-    switch (m) {
-        case OverlapMode::Sequential: return pick2<OverlapMode::Sequential>(t, linear, mask);
-        case OverlapMode::Weighted: return pick2<OverlapMode::Weighted>(t, linear, mask);
-        case OverlapMode::Extinction: return pick2<OverlapMode::Extinction>(t, linear, mask);
-    }
-    return nullptr;
-}
-
-// Composites slots [0, n) front to back onto acc and resets them. True when the ray's
-// opacity reached the termination threshold.
-template <OverlapMode kMode>
-bool composite(Slots& s, int n, float acc[4], float term) {
-    bool done = false;
+int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+    int done = -1;
     for (int j = 0; j < n; ++j) {
-        if constexpr (kMode == OverlapMode::Sequential) {
+        if (mode == OverlapMode::Sequential) {
             float a = s.w[j];
             if (!(a > 0.0f)) continue;
             float w = 1.0f - acc[3];
@@ -340,7 +247,7 @@ bool composite(Slots& s, int n, float acc[4], float term) {
                                  s.b[j] * inv, alpha);
         }
         if (acc[3] >= term) {
-            done = true;
+            done = j;
             break;
         }
     }
@@ -348,15 +255,63 @@ bool composite(Slots& s, int n, float acc[4], float term) {
     return done;
 }
 
-using CompositeFn = bool (*)(Slots&, int, float*, float);
+int composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+    return g_simd ? composite_simd(s, n, acc, term, mode) : composite_scalar(s, n, acc, term, mode);
+}
 
-CompositeFn pick_composite(OverlapMode m) {
-    switch (m) {
-        case OverlapMode::Sequential: return &composite<OverlapMode::Sequential>;
-        case OverlapMode::Weighted: return &composite<OverlapMode::Weighted>;
-        case OverlapMode::Extinction: return &composite<OverlapMode::Extinction>;
+void sample_run(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
+    if (v.simd && g_simd)
+        sample_run_simd(v, r, s, m);
+    else
+        sample_run_scalar(v, r, s, m);
+}
+
+}  // namespace kernel
+
+namespace {
+
+using kernel::kTauMax;
+using kernel::Lut;
+using kernel::Run;
+using kernel::Slots;
+using kernel::VolumeSetup;
+
+// Length of sample k's segment inside [t0, t1].
+inline double segment_length(int64_t k, double ds, double t0, double t1) {
+    double a = std::max(t0, (static_cast<double>(k) - 0.5) * ds);
+    double b = std::min(t1, (static_cast<double>(k) + 0.5) * ds);
+    return std::max(0.0, b - a);
+}
+
+Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
+    Lut L;
+    double lo, hi;
+    tf.range(&lo, &hi);
+    if (!(hi > lo)) n = 1;
+    L.n = std::max(1, n);
+    // Padded by one entry of zeros: vector code may read a whole vector of pairs.
+    L.e.assign(static_cast<size_t>(L.n + 1) * Lut::kStride, 0.0f);
+    for (int i = 0; i < L.n; ++i) {
+        double s = L.n == 1 ? lo : lo + (hi - lo) * i / (L.n - 1);
+        Rgb c = tf.color_at(s);
+        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
+        double alpha = alphaFromOpacity(a, ds, tf.unit_distance);
+        double tau = a >= 1.0 ? kTauMax
+                              : std::min<double>(kTauMax, -(ds / tf.unit_distance) * std::log1p(-a));
+        float* e = &L.e[static_cast<size_t>(i) * Lut::kStride];
+        e[0] = static_cast<float>(std::clamp(c.r, 0.0, 1.0));
+        e[1] = static_cast<float>(std::clamp(c.g, 0.0, 1.0));
+        e[2] = static_cast<float>(std::clamp(c.b, 0.0, 1.0));
+        e[3] = static_cast<float>(alpha);
+        e[4] = static_cast<float>(a);
+        e[5] = static_cast<float>(tau);
     }
-    return nullptr;
+    if (L.n > 1) {
+        double k = (L.n - 1) / (hi - lo);
+        L.scale = static_cast<float>(g.rescale_slope * k);
+        L.bias = static_cast<float>((g.rescale_intercept - lo) * k + 0.5);
+    }
+    return L;
 }
 
 void check_settings(const RenderSettings& st) {
@@ -370,13 +325,44 @@ void check_settings(const RenderSettings& st) {
              std::to_string(st.subspace_length));
 }
 
+// The camera frame exactly as RayGenerator builds it.
+struct Frame {
+    Vec3 pos, fwd, right, up;
+    double half_w, half_h;
+    bool parallel;
+};
+
+Frame camera_frame(const Camera& cam, int w, int h) {
+    Frame f;
+    RayGenerator g(cam, w, h);
+    // Recover the frame from rays through known points (keeps one definition of the camera).
+    Ray c = g.ray(w * 0.5, h * 0.5), r = g.ray(w, h * 0.5), u = g.ray(w * 0.5, 0);
+    f.parallel = cam.parallel;
+    f.fwd = g.forward();
+    if (cam.parallel) {
+        f.pos = c.origin;
+        f.right = r.origin - c.origin;  // already scaled by half_w
+        f.up = u.origin - c.origin;
+        f.half_w = f.half_h = 1;
+    } else {
+        f.pos = cam.position;
+        // r.dir = normalize(fwd + right * half_w): right * half_w = r.dir / dot(r.dir, fwd) - fwd.
+        f.right = r.dir / dot(r.dir, f.fwd) - f.fwd;
+        f.up = u.dir / dot(u.dir, f.fwd) - f.fwd;
+        f.half_w = f.half_h = 1;
+    }
+    return f;
+}
+
 std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
-                                       const RenderSettings& st) {
+                                       const RenderSettings& st, const Frame& fr) {
     std::vector<VolumeSetup> out;
     for (const auto& v : volumes) {
         if (!v.grid || !v.grid->data) fail("render: volume \"" + v.name + "\" has no voxels");
         if (v.crop.empty()) continue;
         const Grid& g = *v.grid;
+        if (g.data->size() < g.bytes())
+            fail("render: volume \"" + v.name + "\": voxel buffer smaller than its grid");
         VolumeSetup s;
         bool ok = true;
         s.world_to_index = inverse(v.index_to_world(), &ok);
@@ -387,9 +373,25 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
             s.fhi[a] = static_cast<float>(s.hi[a]);
             s.dims[a] = g.dims[a];
         }
+        const Mat4& W = s.world_to_index;
+        if (fr.parallel) {
+            s.o0 = W.point(fr.pos);
+            s.oR = W.vector(fr.right);
+            s.oU = W.vector(fr.up);
+            s.dF = W.vector(fr.fwd);
+            s.dR = s.dU = {0, 0, 0};
+        } else {
+            s.o0 = W.point(fr.pos);
+            s.oR = s.oU = {0, 0, 0};
+            s.dF = W.vector(fr.fwd);
+            s.dR = W.vector(fr.right);
+            s.dU = W.vector(fr.up);
+        }
         s.voxels = g.data->data();
-        s.sy = static_cast<size_t>(g.dims[0]);
-        s.sz = static_cast<size_t>(g.dims[0]) * g.dims[1];
+        s.type = g.type;
+        s.sy = g.dims[0];
+        s.sz = static_cast<int64_t>(g.dims[0]) * g.dims[1];
+        s.total_bytes = g.bytes();
         if (v.mask) {
             auto cs = v.crop.size();
             if (v.mask->size() != v.crop.voxel_count())
@@ -399,13 +401,21 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
                 s.mdims[a] = cs[a];
                 s.mlo[a] = static_cast<float>(v.crop.lo[a]);
             }
-            s.msy = static_cast<size_t>(cs[0]);
-            s.msz = static_cast<size_t>(cs[0]) * cs[1];
+            s.msy = cs[0];
+            s.msz = static_cast<int64_t>(cs[0]) * cs[1];
+            s.mask_bytes = v.mask->size();
         }
         s.lut = build_lut(v.tf, g, st.sample_distance, st.lut_size);
         s.ds = static_cast<float>(st.sample_distance);
         s.inv_unit = static_cast<float>(1.0 / v.tf.unit_distance);
-        s.fn = pick(st.overlap, g.type, v.interpolation == Interpolation::Linear, s.mask != nullptr);
+        s.linear = v.interpolation == Interpolation::Linear;
+        // The vector path: linear interpolation of 8/16-bit or float voxels, offsets in int32,
+        // and (except 8-bit, which guards its reads) x pairs that stay inside each row.
+        bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
+                       g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
+        s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
+                 (g.type == ScalarType::UInt8 || g.dims[0] >= 2) &&
+                 (!s.mask || s.mask_bytes >= 4);
         out.push_back(std::move(s));
     }
     return out;
@@ -422,28 +432,32 @@ struct Active {
 struct Tracer {
     const std::vector<VolumeSetup>& vs;
     const RenderSettings& st;
-    CompositeFn comp;
     Slots slots;
     std::vector<Active> act;
     RenderStats stats;
 
     Tracer(const std::vector<VolumeSetup>& v, const RenderSettings& s)
-        : vs(v), st(s), comp(pick_composite(s.overlap)), slots(s.subspace_length) {}
+        : vs(v), st(s), slots(s.subspace_length) {}
 
-    void trace(const Ray& ray, double t_max, float out[4]) {
+    // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
+    void trace(double nx, double ny, double t_max, float out[4]) {
         out[0] = out[1] = out[2] = out[3] = 0.0f;
         const double ds = st.sample_distance;
         act.clear();
         int64_t kmin = std::numeric_limits<int64_t>::max(), kmax = std::numeric_limits<int64_t>::min();
         for (const auto& v : vs) {
-            RayInterval iv = intersect_volume(v.world_to_index, v.lo, v.hi, ray.origin, ray.dir,
-                                              ds, 0.0, t_max);
+            // The ray in this volume's index space from the precomputed bases (the same ray
+            // RayGenerator gives, without a matrix product per pixel).
+            Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
+            Vec3 d = v.dF + v.dR * nx + v.dU * ny;
+            if (perspective) d = d / worldlen(nx, ny);  // unit length in world space
+            RayInterval iv = intersect_index(o, d, v.lo, v.hi, ds, t_max);
             if (iv.empty()) continue;
             Active a;
             a.v = &v;
             a.iv = iv;
-            a.p0 = v.world_to_index.point(ray.origin + ray.dir * (static_cast<double>(iv.k_begin) * ds));
-            a.step = v.world_to_index.vector(ray.dir * ds);
+            a.p0 = o + d * (static_cast<double>(iv.k_begin) * ds);
+            a.step = d * ds;
             a.len_b = static_cast<float>(segment_length(iv.k_begin, ds, iv.t_in, iv.t_out));
             a.len_e = static_cast<float>(segment_length(iv.k_end, ds, iv.t_in, iv.t_out));
             act.push_back(a);
@@ -455,9 +469,20 @@ struct Tracer {
         const int K = st.subspace_length;
         const float term = static_cast<float>(st.termination);
         int64_t s0 = kmin;
+        int64_t k_stop = kmax;  // last sample composited
+        double tau_rate = 0;    // optical depth per sample seen so far (termination estimate)
+        // Subspaces are K long, but not longer than the samples the ray is expected to need
+        // before it terminates: past that point they would be sampled for nothing. Until the
+        // ray has seen some opacity the length grows from 8 (doubling), then it follows the
+        // estimate from the optical depth per sample seen so far.
+        int L = term < 1.0f ? std::min(K, 8) : K;
         while (s0 <= kmax) {
-            const int64_t s1 = s0 + K - 1;
-            bool any = false;
+            if (tau_rate > 0 && out[3] > 0 && term < 1.0f) {
+                double need = std::log((1.0 - term) / std::max(1e-30, 1.0 - out[3])) / -tau_rate;
+                L = static_cast<int>(std::clamp(std::ceil(need) + 1.0, std::min(4.0, double(K)), double(K)));
+            }
+            const int64_t s1 = s0 + L - 1;
+            int nvol = 0;
             int64_t next = std::numeric_limits<int64_t>::max();
             for (const auto& a : act) {
                 if (a.iv.k_end < s0) continue;
@@ -479,27 +504,69 @@ struct Tracer {
                 r.ke = a.iv.k_end;
                 r.len_b = a.len_b;
                 r.len_e = a.len_e;
-                a.v->fn(*a.v, r, slots);
+                kernel::sample_run(*a.v, r, slots, st.overlap);
                 stats.samples += static_cast<uint64_t>(r.n);
-                any = true;
+                ++nvol;
             }
-            if (!any) {
+            if (nvol == 0) {
                 if (next == std::numeric_limits<int64_t>::max()) break;
                 stats.subspaces_skipped += static_cast<uint64_t>((next - s0) / K);
                 s0 = next;  // jump over the empty stretch
                 continue;
             }
             ++stats.subspaces;
-            int n = static_cast<int>(std::min<int64_t>(K, kmax - s0 + 1));
-            if (comp(slots, n, out, term)) {
+            if (nvol == 1) ++stats.single_volume_subspaces;
+            const int n = static_cast<int>(std::min<int64_t>(L, kmax - s0 + 1));
+            const float a_before = out[3];
+            int done = kernel::composite(slots, n, out, term, st.overlap);
+            if (done >= 0) {
                 ++stats.terminated;
+                k_stop = s0 + done;
                 break;
             }
-            s0 += K;
+            if (out[3] > a_before && out[3] < 1.0f) {
+                double sub = -std::log((1.0 - out[3]) / (1.0 - a_before)) / n;
+                tau_rate = tau_rate > 0 ? 0.5 * (tau_rate + sub) : sub;
+            }
+            s0 += L;
+            if (tau_rate <= 0) L = std::min(K, 2 * L);
+        }
+        for (const auto& a : act) {
+            int64_t hi = std::min(a.iv.k_end, k_stop);
+            if (hi >= a.iv.k_begin) stats.samples_needed += static_cast<uint64_t>(hi - a.iv.k_begin + 1);
         }
         for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
         // Premultiplied colour never exceeds opacity.
         for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+    }
+
+    // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
+    double worldlen(double nx, double ny) const { return std::sqrt(1.0 + nx * nx * rr + ny * ny * uu); }
+    double rr = 0, uu = 0;
+    bool perspective = true;
+
+    // The slab test in index space (as intersect_volume, with the ray already transformed).
+    static RayInterval intersect_index(Vec3 o, Vec3 d, const double lo[3], const double hi[3],
+                                       double ds, double t_max) {
+        RayInterval iv;
+        double t0 = 0.0, t1 = t_max;
+        for (int a = 0; a < 3; ++a) {
+            if (d[a] == 0.0) {
+                if (o[a] < lo[a] || o[a] > hi[a]) return iv;
+                continue;
+            }
+            double inv = 1.0 / d[a];
+            double ta = (lo[a] - o[a]) * inv, tb = (hi[a] - o[a]) * inv;
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        if (!(t1 > t0) || !std::isfinite(t0) || !std::isfinite(t1)) return iv;
+        iv.t_in = t0;
+        iv.t_out = t1;
+        iv.k_begin = static_cast<int64_t>(std::floor(t0 / ds - 0.5)) + 1;
+        iv.k_end = static_cast<int64_t>(std::ceil(t1 / ds + 0.5)) - 1;
+        return iv;
     }
 };
 
@@ -530,6 +597,59 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
     if (progress) progress(1.0);
 }
 
+// Per image row, the pixel span [x0, x1] that can see a volume: the union of the projected
+// bounding rectangles of the volume boxes (a pixel of margin). Pixels outside cost nothing.
+std::vector<std::pair<int, int>> row_spans(const std::vector<RenderVolume>& volumes,
+                                           const Camera& cam, int w, int h) {
+    std::vector<std::pair<int, int>> span(h, {w, -1});
+    RayGenerator g(cam, w, h);
+    Vec3 fwd = g.forward();
+    Ray c = g.ray(w * 0.5, h * 0.5), r = g.ray(w, h * 0.5), u = g.ray(w * 0.5, 0);
+    for (const auto& v : volumes) {
+        if (v.crop.empty()) continue;
+        double lo[3], hi[3];
+        v.index_bounds(lo, hi);
+        Mat4 m = v.index_to_world();
+        double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+        bool behind = false;
+        for (int i = 0; i < 8; ++i) {
+            Vec3 p = m.point({i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]});
+            double px, py;
+            if (cam.parallel) {
+                Vec3 R = r.origin - c.origin, U = u.origin - c.origin;
+                px = dot(p - c.origin, R) / dot(R, R);
+                py = dot(p - c.origin, U) / dot(U, U);
+            } else {
+                Vec3 d = p - cam.position;
+                double z = dot(d, fwd);
+                if (z <= 1e-9 * length(d)) {
+                    behind = true;
+                    break;
+                }
+                Vec3 R = r.dir / dot(r.dir, fwd) - fwd, U = u.dir / dot(u.dir, fwd) - fwd;
+                px = dot(d, R) / (z * dot(R, R));
+                py = dot(d, U) / (z * dot(U, U));
+            }
+            x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+        }
+        int ix0 = 0, ix1 = w - 1, iy0 = 0, iy1 = h - 1;
+        if (!behind) {
+            // px = nx in [-1, 1] left to right; py = ny in [-1, 1] bottom to top.
+            ix0 = static_cast<int>(std::floor((x0 + 1) * 0.5 * w)) - 1;
+            ix1 = static_cast<int>(std::ceil((x1 + 1) * 0.5 * w)) + 1;
+            iy0 = static_cast<int>(std::floor((1 - y1) * 0.5 * h)) - 1;
+            iy1 = static_cast<int>(std::ceil((1 - y0) * 0.5 * h)) + 1;
+        }
+        ix0 = std::max(ix0, 0), ix1 = std::min(ix1, w - 1);
+        iy0 = std::max(iy0, 0), iy1 = std::min(iy1, h - 1);
+        for (int y = iy0; y <= iy1 && ix0 <= ix1; ++y) {
+            span[y].first = std::min(span[y].first, ix0);
+            span[y].second = std::max(span[y].second, ix1);
+        }
+    }
+    return span;
+}
+
 }  // namespace
 
 Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
@@ -537,22 +657,33 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                  const RenderProgress& progress) {
     auto t0 = std::chrono::steady_clock::now();
     check_settings(st);
-    std::vector<VolumeSetup> vs = setup_volumes(volumes, st);
+    Frame fr = camera_frame(camera, st.width, st.height);
+    std::vector<VolumeSetup> vs = setup_volumes(volumes, st, fr);
     Image img(st.width, st.height);
-    RayGenerator rays(camera, st.width, st.height);
     int threads = thread_count(st.threads);
     std::vector<Tracer> tracers;
     tracers.reserve(threads);
-    for (int i = 0; i < threads; ++i) tracers.emplace_back(vs, st);
+    for (int i = 0; i < threads; ++i) {
+        tracers.emplace_back(vs, st);
+        tracers.back().rr = dot(fr.right, fr.right);
+        tracers.back().uu = dot(fr.up, fr.up);
+        tracers.back().perspective = !fr.parallel;
+    }
+    auto spans = row_spans(volumes, camera, st.width, st.height);
+    std::atomic<uint64_t> traced{0};
     if (!vs.empty()) {
         parallel_rows(
             st.height, threads,
             [&](int id, int y) {
-                for (int x = 0; x < st.width; ++x) {
+                auto [x0, x1] = spans[y];
+                if (x1 >= x0) traced += static_cast<uint64_t>(x1 - x0 + 1);
+                const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
+                for (int x = x0; x <= x1; ++x) {
                     double tmax = depth.t_max
                                       ? depth.t_max[static_cast<size_t>(y) * st.width + x]
                                       : std::numeric_limits<double>::infinity();
-                    tracers[id].trace(rays.pixel_ray(x, y), tmax, img.pixel(x, y));
+                    const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
+                    tracers[id].trace(nx, ny, tmax, img.pixel(x, y));
                 }
             },
             progress);
@@ -562,10 +693,16 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         for (const auto& t : tracers) {
             stats->rays += t.stats.rays;
             stats->samples += t.stats.samples;
+            stats->samples_needed += t.stats.samples_needed;
             stats->subspaces += t.stats.subspaces;
+            stats->single_volume_subspaces += t.stats.single_volume_subspaces;
             stats->subspaces_skipped += t.stats.subspaces_skipped;
             stats->terminated += t.stats.terminated;
         }
+        stats->pixels_traced = traced;
+        bool any_simd = false;
+        for (const auto& v : vs) any_simd |= v.simd;
+        stats->simd = any_simd && kernel::simd_enabled() ? kernel::simd_target() : "scalar";
         stats->seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }

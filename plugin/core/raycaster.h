@@ -39,11 +39,17 @@ struct RenderSettings {
 };
 
 struct RenderStats {
+    uint64_t pixels_traced = 0;     // pixels inside the projected volume boxes
     uint64_t rays = 0;              // rays that hit at least one volume box
     uint64_t samples = 0;           // classified samples taken (all volumes)
+    // Samples inside a volume up to where each ray terminated (all of them for rays that did
+    // not): what an ideal caster must take. samples / samples_needed is the overshoot.
+    uint64_t samples_needed = 0;
     uint64_t subspaces = 0;         // subspaces sampled and composited
+    uint64_t single_volume_subspaces = 0;  // ... of them with one volume (smart selector path)
     uint64_t subspaces_skipped = 0;  // subspaces jumped over (no volume touches them)
     uint64_t terminated = 0;        // rays stopped early by opacity
+    std::string simd;               // instruction set of the vector path, or "scalar"
     double seconds = 0;
     std::string str() const;
 };

@@ -1,0 +1,101 @@
+// Internal to the CPU backend (raycaster.cpp, kernel_simd.cpp): the per-render set-up of
+// each volume, one run of samples of one volume, and the sample array of a subspace.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "plugin/base/math.h"
+#include "plugin/core/grid.h"
+#include "plugin/core/raycaster.h"
+
+namespace mvr::kernel {
+
+// Optical depth that stands for an opaque sample: exp(-kTauMax) is 0 in float, and the finite
+// value keeps colour weights (tau_v / sum tau) defined when a sample is fully opaque.
+constexpr float kTauMax = 1e4f;
+
+// Transfer-function table over the TF's own point range (outside it the TF is constant, so
+// clamping the index is exact). Entry i holds six floats -- r, g | b, alpha | opacity, tau --
+// as three 8-byte pairs, so the vector path fetches two values per gathered element: colour,
+// step opacity of a full step, opacity per unit distance, optical depth of a full step.
+struct Lut {
+    static constexpr int kStride = 6;
+    int n = 1;
+    float scale = 0, bias = 0.5f;  // entry = stored * scale + bias, truncated
+    std::vector<float> e;          // n * kStride
+    float r(int i) const { return e[i * kStride + 0]; }
+    float g(int i) const { return e[i * kStride + 1]; }
+    float b(int i) const { return e[i * kStride + 2]; }
+    float alpha(int i) const { return e[i * kStride + 3]; }
+    float opacity(int i) const { return e[i * kStride + 4]; }
+    float tau(int i) const { return e[i * kStride + 5]; }
+};
+
+struct VolumeSetup {
+    Mat4 world_to_index;
+    double lo[3], hi[3];    // the index box the ray is clipped to
+    float flo[3], fhi[3];
+    // Ray bases in this volume's index space: origin = o0 + nx oR + ny oU, direction before
+    // normalisation = dF + nx dR + ny dU (nx, ny the pixel's normalised coordinates).
+    Vec3 o0, oR, oU, dF, dR, dU;
+    // Voxels (shared grid).
+    const uint8_t* voxels = nullptr;
+    ScalarType type = ScalarType::Int16;
+    int dims[3] = {1, 1, 1};
+    int64_t sy = 0, sz = 0;
+    size_t total_bytes = 0;
+    // Optional crop-sized mask, 0..255.
+    const uint8_t* mask = nullptr;
+    int mdims[3] = {1, 1, 1};
+    int64_t msy = 0, msz = 0;
+    float mlo[3] = {0, 0, 0};
+    size_t mask_bytes = 0;
+    Lut lut;
+    float ds = 1, inv_unit = 1;
+    bool linear = true;
+    bool simd = false;  // the vector path handles this volume (type, sizes, interpolation)
+};
+
+// One contiguous run of samples of one volume within a subspace.
+struct Run {
+    double p[3];        // index-space position of the run's first sample
+    double step[3];     // index-space step per sample
+    int64_t k0;         // global sample index of the first sample
+    int n;              // samples in the run
+    int slot0;          // slot of the first sample
+    int64_t kb, ke;     // the volume's first and last sample on this ray
+    float len_b, len_e;  // partial segment lengths of samples kb and ke
+};
+
+// Sample array of one subspace, structure of arrays. Sequential mode keeps premultiplied
+// colour in r,g,b and opacity in w. Weighted/extinction keep sum(w_v c_v) in r,g,b, sum(w_v)
+// in w and prod(1 - alpha_v) in t, with w_v = alpha_v (weighted) or tau_v (extinction).
+// Padded so that vector code may load and store whole vectors past the used slots.
+struct Slots {
+    static constexpr int kPad = 64;
+    std::vector<float> r, g, b, w, t;
+    explicit Slots(int K)
+        : r(K + kPad, 0.f), g(K + kPad, 0.f), b(K + kPad, 0.f), w(K + kPad, 0.f), t(K + kPad, 1.f) {}
+    void reset(int n);
+};
+
+// Samples one run of one volume into the slots. Vector code where v.simd, else scalar.
+void sample_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);
+// The scalar path (any type, nearest or linear); also what the vector path is tested against.
+void sample_run_scalar(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);
+// The vector path (kernel_simd.cpp), dispatched at run time to the best instruction set.
+void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);
+// Composites slots [0, n) front to back onto the premultiplied accumulator and resets them;
+// returns the slot at which the opacity reached `term`, or -1. Vector normalisation of the
+// slots, then a short serial loop (compositing is a scan).
+int composite(Slots& s, int n, float acc[4], float term, OverlapMode mode);
+int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode);
+int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode);
+// Which instruction set the vector path runs on this machine ("AVX3", "AVX2", "SSE4", ...).
+const char* simd_target();
+// Forces the scalar path everywhere (tests and the bench compare the two).
+void set_simd_enabled(bool on);
+bool simd_enabled();
+
+}  // namespace mvr::kernel

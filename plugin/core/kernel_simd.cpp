@@ -1,0 +1,336 @@
+// The vector sampling path of the CPU kernel: the samples of one run (one volume, one stretch
+// of a ray) are classified a vector at a time -- positions, trilinear interpolation of CT and
+// mask from gathers, transfer-function lookup, opacity of the (partial) step -- and combined
+// into the subspace's sample array with vector loads and stores. Highway compiles it for each
+// instruction set (AVX-512, AVX2, SSE4, portable) and picks the best one at run time.
+//
+// Gathers fetch two x-neighbours at once: a 32-bit gather at the byte offset of voxel i
+// returns voxels i and i+1 of 16-bit data (and i..i+3 of 8-bit data), halving the gathers
+// of a trilinear sample.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "plugin/core/kernel_simd.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+#include <hwy/contrib/math/math-inl.h>
+
+#include "plugin/core/kernel.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace mvr::kernel {
+namespace HWY_NAMESPACE {
+
+namespace hn = hwy::HWY_NAMESPACE;
+using DF = hn::ScalableTag<float>;
+using DI = hn::RebindToSigned<DF>;
+using DU = hn::RebindToUnsigned<DF>;
+using VF = hn::Vec<DF>;
+using VI = hn::Vec<DI>;
+
+// Lower and upper voxel of the x pair starting at element offset `off`.
+template <ScalarType kType>
+HWY_INLINE void fetch_pair(const uint8_t* base, size_t total_bytes, VI off, VF& lo, VF& hi) {
+    const DF df;
+    const DI di;
+    const DU du;
+    if constexpr (kType == ScalarType::Int16) {
+        VI g = hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::ShiftLeft<1>(off));
+        lo = hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(g)));
+        hi = hn::ConvertTo(df, hn::ShiftRight<16>(g));
+    } else if constexpr (kType == ScalarType::UInt16) {
+        auto g = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::ShiftLeft<1>(off)));
+        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(g, hn::Set(du, 0xFFFFu))));
+        hi = hn::ConvertTo(df, hn::BitCast(di, hn::ShiftRight<16>(g)));
+    } else if constexpr (kType == ScalarType::UInt8) {
+        // The 4-byte read at the last voxels would pass the end: read earlier, shift down.
+        VI limit = hn::Set(di, static_cast<int32_t>(total_bytes) - 4);
+        auto g = hn::BitCast(du, hn::Zero(di));
+        if (HWY_LIKELY(hn::AllFalse(di, hn::Gt(off, limit)))) {
+            g = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), off));
+        } else {
+            VI shift = hn::Max(hn::Zero(di), hn::Sub(off, limit));
+            g = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::Sub(off, shift)));
+            g = hn::Shr(g, hn::BitCast(du, hn::ShiftLeft<3>(shift)));
+        }
+        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(g, hn::Set(du, 0xFFu))));
+        hi = hn::ConvertTo(df, hn::BitCast(di, hn::And(hn::ShiftRight<8>(g), hn::Set(du, 0xFFu))));
+    } else {  // Float32
+        const float* f = reinterpret_cast<const float*>(base);
+        lo = hn::GatherIndex(df, f, off);
+        hi = hn::GatherIndex(df, f, hn::Add(off, hn::Set(di, 1)));
+    }
+}
+
+// Cell index and weight along one axis: x clamped to [0, n-1], i0 <= n-2 (0 when n == 1).
+HWY_INLINE VI cell(VF x, float nmax, int32_t i0max, VF& f) {
+    const DF df;
+    const DI di;
+    x = hn::Min(hn::Max(x, hn::Zero(df)), hn::Set(df, nmax));
+    VI i0 = hn::Min(hn::ConvertTo(di, x), hn::Set(di, i0max));
+    f = hn::Sub(x, hn::ConvertTo(df, i0));
+    return i0;
+}
+
+template <ScalarType kType>
+HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz,
+                        VF x, VF y, VF z) {
+    VF fx, fy, fz;
+    VI i = cell(x, dims[0] - 1.0f, std::max(dims[0] - 2, 0), fx);
+    VI j = cell(y, dims[1] - 1.0f, std::max(dims[1] - 2, 0), fy);
+    VI k = cell(z, dims[2] - 1.0f, std::max(dims[2] - 2, 0), fz);
+    const DI di;
+    const int32_t ny = dims[1] > 1 ? static_cast<int32_t>(sy) : 0;
+    const int32_t nz = dims[2] > 1 ? static_cast<int32_t>(sz) : 0;
+    VI o00 = hn::Add(hn::Add(hn::Mul(k, hn::Set(di, static_cast<int32_t>(sz))),
+                             hn::Mul(j, hn::Set(di, static_cast<int32_t>(sy)))), i);
+    VI o10 = hn::Add(o00, hn::Set(di, ny));
+    VI o01 = hn::Add(o00, hn::Set(di, nz));
+    VI o11 = hn::Add(o10, hn::Set(di, nz));
+    VF l00, h00, l10, h10, l01, h01, l11, h11;
+    fetch_pair<kType>(base, total, o00, l00, h00);
+    fetch_pair<kType>(base, total, o10, l10, h10);
+    fetch_pair<kType>(base, total, o01, l01, h01);
+    fetch_pair<kType>(base, total, o11, l11, h11);
+    VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
+    VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
+    VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
+    VF c11 = hn::MulAdd(fx, hn::Sub(h11, l11), l11);
+    VF c0 = hn::MulAdd(fy, hn::Sub(c10, c00), c00);
+    VF c1 = hn::MulAdd(fy, hn::Sub(c11, c01), c01);
+    return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
+}
+
+// Two floats per element: the 8-byte pair at float offset 2 * idx (idx in units of pairs).
+HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
+    const DF df;
+#if HWY_TARGET == HWY_SCALAR
+    const DI di;
+    first = hn::GatherIndex(df, base, hn::Add(idx, idx));
+    second = hn::GatherIndex(df, base, hn::Add(hn::Add(idx, idx), hn::Set(di, 1)));
+#else
+    const hn::Repartition<int64_t, DF> d64;
+    const hn::Half<DI> dh;
+    const int64_t* b = reinterpret_cast<const int64_t*>(base);
+    auto lo = hn::GatherIndex(d64, b, hn::PromoteTo(d64, hn::LowerHalf(dh, idx)));
+    auto hi = hn::GatherIndex(d64, b, hn::PromoteTo(d64, hn::UpperHalf(dh, idx)));
+    VF flo = hn::BitCast(df, lo), fhi = hn::BitCast(df, hi);
+    first = hn::ConcatEven(df, fhi, flo);
+    second = hn::ConcatOdd(df, fhi, flo);
+#endif
+}
+
+template <ScalarType kType, bool kMask>
+HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const Lut& L = v.lut;
+    const VF sx = hn::Set(df, static_cast<float>(run.step[0]));
+    const VF sy = hn::Set(df, static_cast<float>(run.step[1]));
+    const VF sz = hn::Set(df, static_cast<float>(run.step[2]));
+    const VF px = hn::Set(df, static_cast<float>(run.p[0]));
+    const VF py = hn::Set(df, static_cast<float>(run.p[1]));
+    const VF pz = hn::Set(df, static_cast<float>(run.p[2]));
+    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
+    const VF vds = hn::Set(df, v.ds);
+    const VF maxi = hn::Set(df, static_cast<float>(L.n - 1));
+    const int64_t first = run.kb - run.k0, last = run.ke - run.k0;
+    for (int i = 0; i < run.n; i += N) {
+        const auto active = hn::FirstN(df, static_cast<size_t>(run.n - i));
+        const VF fi = hn::Iota(df, static_cast<float>(i));
+        // Positions from the run start (no accumulated drift), clamped into the box.
+        VF x = hn::Min(hn::Max(hn::MulAdd(fi, sx, px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
+        VF y = hn::Min(hn::Max(hn::MulAdd(fi, sy, py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
+        VF z = hn::Min(hn::Max(hn::MulAdd(fi, sz, pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
+        VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
+        auto valid = active;
+        if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
+        VF m = one;
+        if constexpr (kMask) {
+            m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+                                                     hn::Sub(x, hn::Set(df, v.mlo[0])),
+                                                     hn::Sub(y, hn::Set(df, v.mlo[1])),
+                                                     hn::Sub(z, hn::Set(df, v.mlo[2]))),
+                        hn::Set(df, 1.0f / 255.0f));
+            valid = hn::And(valid, hn::Gt(m, zero));
+        }
+        if (hn::AllFalse(df, valid)) continue;
+        VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
+        e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), maxi));  // NaN-free index
+        const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kStride / 2));
+        VF cr, cg, cb, alpha, op, tau;
+        gather_pair(L.e.data(), idx, cr, cg);
+        gather_pair(L.e.data() + 2, idx, cb, alpha);
+        tau = zero;
+        op = zero;
+        // Step lengths: ds, except the volume's first and last sample (partial segments).
+        VF len = vds;
+        auto general = hn::Lt(m, one);
+        if (first >= i && first < i + N) {
+            auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(first))));
+            len = hn::IfThenElse(lane, hn::Set(df, run.len_b), len);
+            general = hn::Or(general, lane);
+        }
+        if (last >= i && last < i + N) {
+            auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(last))));
+            len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
+            general = hn::Or(general, lane);
+        }
+        general = hn::And(general, valid);
+        const bool need_general = !hn::AllFalse(df, general);
+        if (need_general || mode == OverlapMode::Extinction) gather_pair(L.e.data() + 4, idx, op, tau);
+        if (need_general) {
+            // alpha = 1 - (1 - a m)^(len / u), via tau = -(len / u) ln(1 - a m).
+            VF a = hn::Mul(op, hn::Min(m, one));
+            auto opaque = hn::And(hn::Ge(a, one), hn::Gt(len, zero));
+            VF ac = hn::Min(a, hn::Set(df, 0.99999994f));
+            VF t = hn::Min(hn::Set(df, kTauMax),
+                           hn::Mul(hn::Neg(hn::Mul(len, hn::Set(df, v.inv_unit))), hn::Log1p(df, hn::Neg(ac))));
+            t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
+            VF al = hn::IfThenElse(opaque, one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+            alpha = hn::IfThenElse(general, al, alpha);
+            tau = hn::IfThenElse(general, t, tau);
+        }
+        alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, zero)), alpha);
+        float* sr = s.r.data() + run.slot0 + i;
+        float* sg = s.g.data() + run.slot0 + i;
+        float* sb = s.b.data() + run.slot0 + i;
+        float* sw = s.w.data() + run.slot0 + i;
+        float* st = s.t.data() + run.slot0 + i;
+        // Slots are padded: whole-vector loads and stores are in bounds; inactive lanes add 0.
+        if (mode == OverlapMode::Sequential) {
+            VF w = hn::Mul(hn::Sub(one, hn::LoadU(df, sw)), alpha);
+            hn::StoreU(hn::MulAdd(w, cr, hn::LoadU(df, sr)), df, sr);
+            hn::StoreU(hn::MulAdd(w, cg, hn::LoadU(df, sg)), df, sg);
+            hn::StoreU(hn::MulAdd(w, cb, hn::LoadU(df, sb)), df, sb);
+            hn::StoreU(hn::Add(w, hn::LoadU(df, sw)), df, sw);
+        } else {
+            VF w = mode == OverlapMode::Weighted ? alpha : hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
+            hn::StoreU(hn::MulAdd(w, cr, hn::LoadU(df, sr)), df, sr);
+            hn::StoreU(hn::MulAdd(w, cg, hn::LoadU(df, sg)), df, sg);
+            hn::StoreU(hn::MulAdd(w, cb, hn::LoadU(df, sb)), df, sb);
+            hn::StoreU(hn::Add(w, hn::LoadU(df, sw)), df, sw);
+            hn::StoreU(hn::Mul(hn::Sub(one, alpha), hn::LoadU(df, st)), df, st);
+        }
+    }
+}
+
+void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    const bool mask = v.mask != nullptr;
+    switch (v.type) {
+        case ScalarType::Int16:
+            return mask ? run_impl<ScalarType::Int16, true>(v, run, s, mode)
+                        : run_impl<ScalarType::Int16, false>(v, run, s, mode);
+        case ScalarType::UInt16:
+            return mask ? run_impl<ScalarType::UInt16, true>(v, run, s, mode)
+                        : run_impl<ScalarType::UInt16, false>(v, run, s, mode);
+        case ScalarType::UInt8:
+            return mask ? run_impl<ScalarType::UInt8, true>(v, run, s, mode)
+                        : run_impl<ScalarType::UInt8, false>(v, run, s, mode);
+        case ScalarType::Float32:
+            return mask ? run_impl<ScalarType::Float32, true>(v, run, s, mode)
+                        : run_impl<ScalarType::Float32, false>(v, run, s, mode);
+        default:
+            return;  // not reached: v.simd is false for other types
+    }
+}
+
+// Inclusive prefix product of the lanes of v (lane j: v_0 * ... * v_j), in log2(N) steps of
+// "shift up by k lanes, filling with 1, and multiply".
+HWY_INLINE VF prefix_product(VF v) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const VI lane = hn::Iota(di, 0);
+    for (int k = 1; k < N; k *= 2) {
+        VI from = hn::Max(hn::Sub(lane, hn::Set(di, k)), hn::Zero(di));
+        VF shifted = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
+        auto keep = hn::RebindMask(df, hn::Lt(lane, hn::Set(di, k)));
+        v = hn::Mul(v, hn::IfThenElse(keep, hn::Set(df, 1.0f), shifted));
+    }
+    return v;
+}
+
+int Composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
+    // Compositing front to back is a scan: with transmittance T before the subspace and
+    // t_j = 1 - alpha_j, slot j adds T * prod_{i<j} t_i * (premultiplied colour of j), and the
+    // opacity after slot j is 1 - T * prod_{i<=j} t_i. Vector prefix products do it N slots at
+    // a time; the first slot at which the opacity reaches `term` ends the ray.
+    float T = 1.0f - acc[3];
+    float r = acc[0], g = acc[1], b = acc[2];
+    const float t_stop = 1.0f - term;
+    int done = -1;
+    for (int j = 0; j < n && done < 0; j += N) {
+        const auto active = hn::FirstN(df, static_cast<size_t>(n - j));
+        VF t, pr, pg, pb;
+        if (mode == OverlapMode::Sequential) {
+            t = hn::Sub(one, hn::LoadU(df, s.w.data() + j));
+            pr = hn::LoadU(df, s.r.data() + j);
+            pg = hn::LoadU(df, s.g.data() + j);
+            pb = hn::LoadU(df, s.b.data() + j);
+        } else {
+            t = hn::LoadU(df, s.t.data() + j);
+            VF alpha = hn::Sub(one, t);
+            VF w = hn::LoadU(df, s.w.data() + j);
+            auto ok = hn::And(hn::Gt(alpha, zero), hn::Gt(w, zero));
+            VF k = hn::IfThenElseZero(ok, hn::Div(alpha, hn::IfThenElse(ok, w, one)));
+            pr = hn::Mul(hn::LoadU(df, s.r.data() + j), k);
+            pg = hn::Mul(hn::LoadU(df, s.g.data() + j), k);
+            pb = hn::Mul(hn::LoadU(df, s.b.data() + j), k);
+            t = hn::IfThenElse(ok, t, one);
+        }
+        t = hn::IfThenElse(active, hn::Min(hn::Max(t, zero), one), one);
+        VF incl = hn::Mul(hn::Set(df, T), prefix_product(t));
+        // Exclusive product: the transmittance in front of each slot.
+        VI from = hn::Max(hn::Sub(hn::Iota(di, 0), hn::Set(di, 1)), hn::Zero(di));
+        VF excl = hn::TableLookupLanes(incl, hn::IndicesFromVec(df, from));
+        excl = hn::IfThenElse(hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Zero(di))), hn::Set(df, T), excl);
+        auto stop = hn::And(active, hn::Le(incl, hn::Set(df, t_stop)));
+        int last = N - 1;
+        if (!hn::AllFalse(df, stop)) {
+            last = static_cast<int>(hn::FindFirstTrue(df, stop));
+            done = j + last;
+            excl = hn::IfThenElseZero(hn::RebindMask(df, hn::Lt(hn::Iota(di, 0), hn::Set(di, last + 1))), excl);
+        }
+        r += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pr)));
+        g += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pg)));
+        b += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pb)));
+        T = hn::ExtractLane(incl, static_cast<size_t>(last));
+    }
+    acc[0] = r, acc[1] = g, acc[2] = b, acc[3] = 1.0f - T;
+    for (int j = 0; j < n; j += N) {
+        hn::StoreU(zero, df, s.r.data() + j);
+        hn::StoreU(zero, df, s.g.data() + j);
+        hn::StoreU(zero, df, s.b.data() + j);
+        hn::StoreU(zero, df, s.w.data() + j);
+        hn::StoreU(one, df, s.t.data() + j);
+    }
+    return done;
+}
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+}  // namespace HWY_NAMESPACE
+}  // namespace mvr::kernel
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace mvr::kernel {
+HWY_EXPORT(SampleRun);
+HWY_EXPORT(TargetName);
+HWY_EXPORT(Composite);
+
+int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+    return HWY_DYNAMIC_DISPATCH(Composite)(s, n, acc, term, mode);
+}
+
+void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    HWY_DYNAMIC_DISPATCH(SampleRun)(v, run, s, mode);
+}
+
+const char* simd_target() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+}  // namespace mvr::kernel
+#endif
