@@ -92,6 +92,10 @@ void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode
 int composite(Slots& s, int n, float acc[4], float term, OverlapMode mode);
 int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode);
 int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode);
+// The smart selector's single-volume path (vector only, v.simd): classifies and composites
+// the run's samples directly onto acc, stopping where the opacity reaches `term`. Returns the
+// sample (relative to the run) where the ray terminated, or -1; adds the samples taken.
+int sample_direct_simd(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken);
 // Which instruction set the vector path runs on this machine ("AVX3", "AVX2", "SSE4", ...).
 const char* simd_target();
 // Forces the scalar path everywhere (tests and the bench compare the two).

@@ -118,79 +118,105 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
 #endif
 }
 
+// The constants of one run, broadcast once.
+struct RunConsts {
+    VF sx, sy, sz, px, py, pz, one, zero, vds, maxi;
+    int64_t first, last;
+    HWY_INLINE RunConsts(const VolumeSetup& v, const Run& run) {
+        const DF df;
+        sx = hn::Set(df, static_cast<float>(run.step[0]));
+        sy = hn::Set(df, static_cast<float>(run.step[1]));
+        sz = hn::Set(df, static_cast<float>(run.step[2]));
+        px = hn::Set(df, static_cast<float>(run.p[0]));
+        py = hn::Set(df, static_cast<float>(run.p[1]));
+        pz = hn::Set(df, static_cast<float>(run.p[2]));
+        one = hn::Set(df, 1.0f);
+        zero = hn::Zero(df);
+        vds = hn::Set(df, v.ds);
+        maxi = hn::Set(df, static_cast<float>(v.lut.n - 1));
+        first = run.kb - run.k0;
+        last = run.ke - run.k0;
+    }
+};
+
+// Classifies samples i .. i + lanes - 1 of a run: colour, step opacity (0 where nothing is
+// there) and, when `need_tau`, optical depth. Returns false when no lane has a sample.
 template <ScalarType kType, bool kMask>
-HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& c, int i, int lanes,
+                         bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha, VF& tau) {
     const DF df;
     const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
     const Lut& L = v.lut;
-    const VF sx = hn::Set(df, static_cast<float>(run.step[0]));
-    const VF sy = hn::Set(df, static_cast<float>(run.step[1]));
-    const VF sz = hn::Set(df, static_cast<float>(run.step[2]));
-    const VF px = hn::Set(df, static_cast<float>(run.p[0]));
-    const VF py = hn::Set(df, static_cast<float>(run.p[1]));
-    const VF pz = hn::Set(df, static_cast<float>(run.p[2]));
-    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
-    const VF vds = hn::Set(df, v.ds);
-    const VF maxi = hn::Set(df, static_cast<float>(L.n - 1));
-    const int64_t first = run.kb - run.k0, last = run.ke - run.k0;
+    const auto active = hn::FirstN(df, static_cast<size_t>(lanes));
+    const VF fi = hn::Iota(df, static_cast<float>(i));
+    // Positions from the run start (no accumulated drift), clamped into the box.
+    VF x = hn::Min(hn::Max(hn::MulAdd(fi, c.sx, c.px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
+    VF y = hn::Min(hn::Max(hn::MulAdd(fi, c.sy, c.py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
+    VF z = hn::Min(hn::Max(hn::MulAdd(fi, c.sz, c.pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
+    VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
+    auto valid = active;
+    if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
+    VF m = c.one;
+    if constexpr (kMask) {
+        m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+                                                 hn::Sub(x, hn::Set(df, v.mlo[0])),
+                                                 hn::Sub(y, hn::Set(df, v.mlo[1])),
+                                                 hn::Sub(z, hn::Set(df, v.mlo[2]))),
+                    hn::Set(df, 1.0f / 255.0f));
+        valid = hn::And(valid, hn::Gt(m, c.zero));
+    }
+    if (hn::AllFalse(df, valid)) return false;
+    VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
+    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, c.zero), c.maxi));  // NaN-free index
+    const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kStride / 2));
+    VF op = c.zero;
+    tau = c.zero;
+    gather_pair(L.e.data(), idx, cr, cg);
+    gather_pair(L.e.data() + 2, idx, cb, alpha);
+    // Step lengths: ds, except the volume's first and last sample (partial segments).
+    VF len = c.vds;
+    auto general = hn::Lt(m, c.one);
+    if (c.first >= i && c.first < i + N) {
+        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.first))));
+        len = hn::IfThenElse(lane, hn::Set(df, run.len_b), len);
+        general = hn::Or(general, lane);
+    }
+    if (c.last >= i && c.last < i + N) {
+        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.last))));
+        len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
+        general = hn::Or(general, lane);
+    }
+    general = hn::And(general, valid);
+    const bool need_general = !hn::AllFalse(df, general);
+    if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
+    if (need_general) {
+        // alpha = 1 - (1 - a m)^(len / u), via tau = -(len / u) ln(1 - a m).
+        VF a = hn::Mul(op, hn::Min(m, c.one));
+        auto opaque = hn::And(hn::Ge(a, c.one), hn::Gt(len, c.zero));
+        VF ac = hn::Min(a, hn::Set(df, 0.99999994f));
+        VF t = hn::Min(hn::Set(df, kTauMax),
+                       hn::Mul(hn::Neg(hn::Mul(len, hn::Set(df, v.inv_unit))), hn::Log1p(df, hn::Neg(ac))));
+        t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
+        VF al = hn::IfThenElse(opaque, c.one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+        alpha = hn::IfThenElse(general, al, alpha);
+        tau = hn::IfThenElse(general, t, tau);
+    }
+    alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, c.zero)), alpha);
+    return true;
+}
+
+template <ScalarType kType, bool kMask>
+HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    const DF df;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const RunConsts c(v, run);
+    const VF one = c.one, zero = c.zero;
     for (int i = 0; i < run.n; i += N) {
-        const auto active = hn::FirstN(df, static_cast<size_t>(run.n - i));
-        const VF fi = hn::Iota(df, static_cast<float>(i));
-        // Positions from the run start (no accumulated drift), clamped into the box.
-        VF x = hn::Min(hn::Max(hn::MulAdd(fi, sx, px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
-        VF y = hn::Min(hn::Max(hn::MulAdd(fi, sy, py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
-        VF z = hn::Min(hn::Max(hn::MulAdd(fi, sz, pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
-        VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
-        auto valid = active;
-        if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
-        VF m = one;
-        if constexpr (kMask) {
-            m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
-                                                     hn::Sub(x, hn::Set(df, v.mlo[0])),
-                                                     hn::Sub(y, hn::Set(df, v.mlo[1])),
-                                                     hn::Sub(z, hn::Set(df, v.mlo[2]))),
-                        hn::Set(df, 1.0f / 255.0f));
-            valid = hn::And(valid, hn::Gt(m, zero));
-        }
-        if (hn::AllFalse(df, valid)) continue;
-        VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
-        e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), maxi));  // NaN-free index
-        const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kStride / 2));
-        VF cr, cg, cb, alpha, op, tau;
-        gather_pair(L.e.data(), idx, cr, cg);
-        gather_pair(L.e.data() + 2, idx, cb, alpha);
-        tau = zero;
-        op = zero;
-        // Step lengths: ds, except the volume's first and last sample (partial segments).
-        VF len = vds;
-        auto general = hn::Lt(m, one);
-        if (first >= i && first < i + N) {
-            auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(first))));
-            len = hn::IfThenElse(lane, hn::Set(df, run.len_b), len);
-            general = hn::Or(general, lane);
-        }
-        if (last >= i && last < i + N) {
-            auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(last))));
-            len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
-            general = hn::Or(general, lane);
-        }
-        general = hn::And(general, valid);
-        const bool need_general = !hn::AllFalse(df, general);
-        if (need_general || mode == OverlapMode::Extinction) gather_pair(L.e.data() + 4, idx, op, tau);
-        if (need_general) {
-            // alpha = 1 - (1 - a m)^(len / u), via tau = -(len / u) ln(1 - a m).
-            VF a = hn::Mul(op, hn::Min(m, one));
-            auto opaque = hn::And(hn::Ge(a, one), hn::Gt(len, zero));
-            VF ac = hn::Min(a, hn::Set(df, 0.99999994f));
-            VF t = hn::Min(hn::Set(df, kTauMax),
-                           hn::Mul(hn::Neg(hn::Mul(len, hn::Set(df, v.inv_unit))), hn::Log1p(df, hn::Neg(ac))));
-            t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
-            VF al = hn::IfThenElse(opaque, one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
-            alpha = hn::IfThenElse(general, al, alpha);
-            tau = hn::IfThenElse(general, t, tau);
-        }
-        alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, zero)), alpha);
+        VF cr, cg, cb, alpha, tau;
+        if (!classify<kType, kMask>(v, run, c, i, std::min(N, run.n - i), mode == OverlapMode::Extinction,
+                                    cr, cg, cb, alpha, tau))
+            continue;
         float* sr = s.r.data() + run.slot0 + i;
         float* sg = s.g.data() + run.slot0 + i;
         float* sb = s.b.data() + run.slot0 + i;
@@ -214,6 +240,90 @@ HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, Overlap
     }
 }
 
+// Inclusive prefix product of the lanes of v (lane j: v_0 * ... * v_j), in log2(N) steps of
+// "shift up by k lanes, filling with 1, and multiply".
+HWY_INLINE VF prefix_product(VF v) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const VI lane = hn::Iota(di, 0);
+    for (int k = 1; k < N; k *= 2) {
+        VI from = hn::Max(hn::Sub(lane, hn::Set(di, k)), hn::Zero(di));
+        VF shifted = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
+        auto keep = hn::RebindMask(df, hn::Lt(lane, hn::Set(di, k)));
+        v = hn::Mul(v, hn::IfThenElse(keep, hn::Set(df, 1.0f), shifted));
+    }
+    return v;
+}
+
+// Composites one vector of samples (transmittance factors t, premultiplied colours p) onto
+// (r, g, b, T); lanes at and beyond `lanes` must have t = 1, p = 0. Returns the lane at which
+// the opacity reached the threshold, or -1.
+HWY_INLINE int scan_composite(VF t, VF pr, VF pg, VF pb, float t_stop, float& r, float& g,
+                              float& b, float& T) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    VF incl = hn::Mul(hn::Set(df, T), prefix_product(t));
+    VI from = hn::Max(hn::Sub(hn::Iota(di, 0), hn::Set(di, 1)), hn::Zero(di));
+    VF excl = hn::TableLookupLanes(incl, hn::IndicesFromVec(df, from));
+    excl = hn::IfThenElse(hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Zero(di))), hn::Set(df, T), excl);
+    auto stop = hn::Le(incl, hn::Set(df, t_stop));
+    int last = N - 1, done = -1;
+    if (!hn::AllFalse(df, stop)) {
+        last = static_cast<int>(hn::FindFirstTrue(df, stop));
+        done = last;
+        excl = hn::IfThenElseZero(hn::RebindMask(df, hn::Lt(hn::Iota(di, 0), hn::Set(di, last + 1))), excl);
+    }
+    r += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pr)));
+    g += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pg)));
+    b += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pb)));
+    T = hn::ExtractLane(incl, static_cast<size_t>(last));
+    return done;
+}
+
+// The smart selector's single-volume path: where only one volume is on the ray, its samples
+// are classified and composited directly, vector by vector, without the sample array; the
+// ray stops at the sample where it terminates. Chunks are sized by the expected remaining
+// samples, so little is sampled past termination.
+template <ScalarType kType, bool kMask>
+HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
+    const DF df;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const RunConsts c(v, run);
+    float T = 1.0f - acc[3];
+    float r = acc[0], g = acc[1], b = acc[2];
+    const float t_stop = 1.0f - term;
+    // Whole vectors from the start: a gather costs the same for 8 lanes as for 16, so shorter
+    // first chunks would take fewer samples past termination but run slower.
+    int lanes = N;
+    int done = -1;
+    int i = 0;
+    while (i < run.n) {
+        const int m = std::min(lanes, run.n - i);
+        *taken += m;
+        VF cr, cg, cb, alpha, tau;
+        if (classify<kType, kMask>(v, run, c, i, m, false, cr, cg, cb, alpha, tau)) {
+            const float T0 = T;
+            int d = scan_composite(hn::Sub(c.one, alpha), hn::Mul(alpha, cr), hn::Mul(alpha, cg),
+                                   hn::Mul(alpha, cb), t_stop, r, g, b, T);
+            if (d >= 0) {
+                done = i + d;
+                break;
+            }
+            // Expected samples to termination from the optical depth per sample so far.
+            if (T < T0 && T > 0 && term < 1.0f) {
+                double rate = std::log(T0 / T) / m;
+                double need = std::log(T / t_stop) / rate;
+                lanes = static_cast<int>(std::clamp(std::ceil(need) + 1.0, 1.0, double(N)));
+            }
+        }
+        i += m;
+    }
+    acc[0] = r, acc[1] = g, acc[2] = b, acc[3] = 1.0f - T;
+    return done;
+}
+
 void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const bool mask = v.mask != nullptr;
     switch (v.type) {
@@ -234,34 +344,15 @@ void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode)
     }
 }
 
-// Inclusive prefix product of the lanes of v (lane j: v_0 * ... * v_j), in log2(N) steps of
-// "shift up by k lanes, filling with 1, and multiply".
-HWY_INLINE VF prefix_product(VF v) {
-    const DF df;
-    const DI di;
-    const int N = static_cast<int>(hn::Lanes(df));
-    const VI lane = hn::Iota(di, 0);
-    for (int k = 1; k < N; k *= 2) {
-        VI from = hn::Max(hn::Sub(lane, hn::Set(di, k)), hn::Zero(di));
-        VF shifted = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
-        auto keep = hn::RebindMask(df, hn::Lt(lane, hn::Set(di, k)));
-        v = hn::Mul(v, hn::IfThenElse(keep, hn::Set(df, 1.0f), shifted));
-    }
-    return v;
-}
-
 int Composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
     const DF df;
-    const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
     const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
     // Compositing front to back is a scan: with transmittance T before the subspace and
     // t_j = 1 - alpha_j, slot j adds T * prod_{i<j} t_i * (premultiplied colour of j), and the
-    // opacity after slot j is 1 - T * prod_{i<=j} t_i. Vector prefix products do it N slots at
-    // a time; the first slot at which the opacity reaches `term` ends the ray.
+    // opacity after slot j is 1 - T * prod_{i<=j} t_i.
     float T = 1.0f - acc[3];
     float r = acc[0], g = acc[1], b = acc[2];
-    const float t_stop = 1.0f - term;
     int done = -1;
     for (int j = 0; j < n && done < 0; j += N) {
         const auto active = hn::FirstN(df, static_cast<size_t>(n - j));
@@ -283,22 +374,11 @@ int Composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
             t = hn::IfThenElse(ok, t, one);
         }
         t = hn::IfThenElse(active, hn::Min(hn::Max(t, zero), one), one);
-        VF incl = hn::Mul(hn::Set(df, T), prefix_product(t));
-        // Exclusive product: the transmittance in front of each slot.
-        VI from = hn::Max(hn::Sub(hn::Iota(di, 0), hn::Set(di, 1)), hn::Zero(di));
-        VF excl = hn::TableLookupLanes(incl, hn::IndicesFromVec(df, from));
-        excl = hn::IfThenElse(hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Zero(di))), hn::Set(df, T), excl);
-        auto stop = hn::And(active, hn::Le(incl, hn::Set(df, t_stop)));
-        int last = N - 1;
-        if (!hn::AllFalse(df, stop)) {
-            last = static_cast<int>(hn::FindFirstTrue(df, stop));
-            done = j + last;
-            excl = hn::IfThenElseZero(hn::RebindMask(df, hn::Lt(hn::Iota(di, 0), hn::Set(di, last + 1))), excl);
-        }
-        r += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pr)));
-        g += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pg)));
-        b += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pb)));
-        T = hn::ExtractLane(incl, static_cast<size_t>(last));
+        pr = hn::IfThenElseZero(active, pr);
+        pg = hn::IfThenElseZero(active, pg);
+        pb = hn::IfThenElseZero(active, pb);
+        int d = scan_composite(t, pr, pg, pb, 1.0f - term, r, g, b, T);
+        if (d >= 0) done = j + d;
     }
     acc[0] = r, acc[1] = g, acc[2] = b, acc[3] = 1.0f - T;
     for (int j = 0; j < n; j += N) {
@@ -309,6 +389,26 @@ int Composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
         hn::StoreU(one, df, s.t.data() + j);
     }
     return done;
+}
+
+int SampleDirect(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
+    const bool mask = v.mask != nullptr;
+    switch (v.type) {
+        case ScalarType::Int16:
+            return mask ? direct_impl<ScalarType::Int16, true>(v, run, acc, term, taken)
+                        : direct_impl<ScalarType::Int16, false>(v, run, acc, term, taken);
+        case ScalarType::UInt16:
+            return mask ? direct_impl<ScalarType::UInt16, true>(v, run, acc, term, taken)
+                        : direct_impl<ScalarType::UInt16, false>(v, run, acc, term, taken);
+        case ScalarType::UInt8:
+            return mask ? direct_impl<ScalarType::UInt8, true>(v, run, acc, term, taken)
+                        : direct_impl<ScalarType::UInt8, false>(v, run, acc, term, taken);
+        case ScalarType::Float32:
+            return mask ? direct_impl<ScalarType::Float32, true>(v, run, acc, term, taken)
+                        : direct_impl<ScalarType::Float32, false>(v, run, acc, term, taken);
+        default:
+            return -1;
+    }
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
@@ -322,6 +422,11 @@ namespace mvr::kernel {
 HWY_EXPORT(SampleRun);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(Composite);
+HWY_EXPORT(SampleDirect);
+
+int sample_direct_simd(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
+    return HWY_DYNAMIC_DISPATCH(SampleDirect)(v, run, acc, term, taken);
+}
 
 int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
     return HWY_DYNAMIC_DISPATCH(Composite)(s, n, acc, term, mode);

@@ -477,46 +477,64 @@ struct Tracer {
         // estimate from the optical depth per sample seen so far.
         int L = term < 1.0f ? std::min(K, 8) : K;
         while (s0 <= kmax) {
+            // The smart selector: which volumes are on the ray at s0, and until where.
+            const Active* only = nullptr;
+            int nactive = 0;
+            int64_t next = std::numeric_limits<int64_t>::max();  // next volume entry after s0
+            int64_t end = std::numeric_limits<int64_t>::max();   // first exit of an active one
+            for (const auto& a : act) {
+                if (a.iv.k_end < s0) continue;
+                if (a.iv.k_begin > s0) {
+                    next = std::min(next, a.iv.k_begin);
+                    continue;
+                }
+                ++nactive;
+                only = &a;
+                end = std::min(end, a.iv.k_end);
+            }
+            if (nactive == 0) {
+                if (next == std::numeric_limits<int64_t>::max()) break;
+                stats.subspaces_skipped += static_cast<uint64_t>((next - s0) / K);
+                s0 = next;  // jump over the empty stretch: it costs nothing
+                continue;
+            }
+            if (nactive == 1 && only->v->simd && kernel::simd_enabled()) {
+                // One volume until it exits or another enters: sample and composite directly.
+                const Active& a = *only;
+                int64_t e = std::min(a.iv.k_end, next - 1);
+                Run r = make_run(a, s0, e, 0);
+                int taken = 0;
+                int done = kernel::sample_direct_simd(*a.v, r, out, term, &taken);
+                stats.samples += static_cast<uint64_t>(taken);
+                ++stats.subspaces;
+                ++stats.single_volume_subspaces;
+                if (done >= 0) {
+                    ++stats.terminated;
+                    k_stop = s0 + done;
+                    break;
+                }
+                s0 = e + 1;
+                continue;
+            }
             if (tau_rate > 0 && out[3] > 0 && term < 1.0f) {
                 double need = std::log((1.0 - term) / std::max(1e-30, 1.0 - out[3])) / -tau_rate;
                 L = static_cast<int>(std::clamp(std::ceil(need) + 1.0, std::min(4.0, double(K)), double(K)));
             }
-            const int64_t s1 = s0 + L - 1;
+            // Where several volumes meet, the subspace and its sample array: it ends at K
+            // samples or where the overlap ends, whichever comes first.
+            int64_t s1 = s0 + L - 1;
+            if (nactive > 1) s1 = std::min(s1, std::max(s0, std::min(end, next - 1)));
             int nvol = 0;
-            int64_t next = std::numeric_limits<int64_t>::max();
             for (const auto& a : act) {
-                if (a.iv.k_end < s0) continue;
-                if (a.iv.k_begin > s1) {
-                    next = std::min(next, a.iv.k_begin);
-                    continue;
-                }
-                int64_t ka = std::max(a.iv.k_begin, s0), kb = std::min(a.iv.k_end, s1);
-                Run r;
-                double off = static_cast<double>(ka - a.iv.k_begin);
-                for (int c = 0; c < 3; ++c) {
-                    r.p[c] = a.p0[c] + off * a.step[c];
-                    r.step[c] = a.step[c];
-                }
-                r.k0 = ka;
-                r.n = static_cast<int>(kb - ka + 1);
-                r.slot0 = static_cast<int>(ka - s0);
-                r.kb = a.iv.k_begin;
-                r.ke = a.iv.k_end;
-                r.len_b = a.len_b;
-                r.len_e = a.len_e;
+                if (a.iv.k_end < s0 || a.iv.k_begin > s1) continue;
+                Run r = make_run(a, std::max(a.iv.k_begin, s0), std::min(a.iv.k_end, s1), s0);
                 kernel::sample_run(*a.v, r, slots, st.overlap);
                 stats.samples += static_cast<uint64_t>(r.n);
                 ++nvol;
             }
-            if (nvol == 0) {
-                if (next == std::numeric_limits<int64_t>::max()) break;
-                stats.subspaces_skipped += static_cast<uint64_t>((next - s0) / K);
-                s0 = next;  // jump over the empty stretch
-                continue;
-            }
             ++stats.subspaces;
             if (nvol == 1) ++stats.single_volume_subspaces;
-            const int n = static_cast<int>(std::min<int64_t>(L, kmax - s0 + 1));
+            const int n = static_cast<int>(std::min<int64_t>(s1 - s0 + 1, kmax - s0 + 1));
             const float a_before = out[3];
             int done = kernel::composite(slots, n, out, term, st.overlap);
             if (done >= 0) {
@@ -528,7 +546,7 @@ struct Tracer {
                 double sub = -std::log((1.0 - out[3]) / (1.0 - a_before)) / n;
                 tau_rate = tau_rate > 0 ? 0.5 * (tau_rate + sub) : sub;
             }
-            s0 += L;
+            s0 = s1 + 1;
             if (tau_rate <= 0) L = std::min(K, 2 * L);
         }
         for (const auto& a : act) {
@@ -538,6 +556,24 @@ struct Tracer {
         for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
         // Premultiplied colour never exceeds opacity.
         for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+    }
+
+    // The run of volume a's samples ka..kb, written into slots from s0 on.
+    static Run make_run(const Active& a, int64_t ka, int64_t kb, int64_t s0) {
+        Run r;
+        double off = static_cast<double>(ka - a.iv.k_begin);
+        for (int c = 0; c < 3; ++c) {
+            r.p[c] = a.p0[c] + off * a.step[c];
+            r.step[c] = a.step[c];
+        }
+        r.k0 = ka;
+        r.n = static_cast<int>(kb - ka + 1);
+        r.slot0 = static_cast<int>(ka - s0);
+        r.kb = a.iv.k_begin;
+        r.ke = a.iv.k_end;
+        r.len_b = a.len_b;
+        r.len_e = a.len_e;
+        return r;
     }
 
     // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
