@@ -440,12 +440,14 @@ struct Tracer {
         : vs(v), st(s), slots(s.subspace_length) {}
 
     // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
-    void trace(double nx, double ny, double t_max, float out[4]) {
+    // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
+    void trace(double nx, double ny, double t_max, float out[4], const std::vector<int>& cand) {
         out[0] = out[1] = out[2] = out[3] = 0.0f;
         const double ds = st.sample_distance;
         act.clear();
         int64_t kmin = std::numeric_limits<int64_t>::max(), kmax = std::numeric_limits<int64_t>::min();
-        for (const auto& v : vs) {
+        for (int ci : cand) {
+            const VolumeSetup& v = vs[static_cast<size_t>(ci)];
             // The ray in this volume's index space from the precomputed bases (the same ray
             // RayGenerator gives, without a matrix product per pixel).
             Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
@@ -613,6 +615,7 @@ int thread_count(int requested) {
 }
 
 template <typename RowFn>
+// Runs fn(thread, item) for items 0 .. count-1 (rows or tiles) on `threads` threads.
 void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress) {
     std::atomic<int> next{0}, done{0};
     constexpr int kChunk = 2;
@@ -633,57 +636,48 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
     if (progress) progress(1.0);
 }
 
-// Per image row, the pixel span [x0, x1] that can see a volume: the union of the projected
-// bounding rectangles of the volume boxes (a pixel of margin). Pixels outside cost nothing.
-std::vector<std::pair<int, int>> row_spans(const std::vector<RenderVolume>& volumes,
-                                           const Camera& cam, int w, int h) {
-    std::vector<std::pair<int, int>> span(h, {w, -1});
+// The pixel rectangle [x0, x1] x [y0, y1] (rows from the top) that can see a volume: its
+// projected bounding rectangle plus a pixel of margin; the whole image when a corner is behind
+// the camera; empty (x1 < x0) when it is off screen.
+struct PixelRect {
+    int x0, x1, y0, y1;
+};
+
+PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
     RayGenerator g(cam, w, h);
     Vec3 fwd = g.forward();
     Ray c = g.ray(w * 0.5, h * 0.5), r = g.ray(w, h * 0.5), u = g.ray(w * 0.5, 0);
-    for (const auto& v : volumes) {
-        if (v.crop.empty()) continue;
-        double lo[3], hi[3];
-        v.index_bounds(lo, hi);
-        Mat4 m = v.index_to_world();
-        double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
-        bool behind = false;
-        for (int i = 0; i < 8; ++i) {
-            Vec3 p = m.point({i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]});
-            double px, py;
-            if (cam.parallel) {
-                Vec3 R = r.origin - c.origin, U = u.origin - c.origin;
-                px = dot(p - c.origin, R) / dot(R, R);
-                py = dot(p - c.origin, U) / dot(U, U);
-            } else {
-                Vec3 d = p - cam.position;
-                double z = dot(d, fwd);
-                if (z <= 1e-9 * length(d)) {
-                    behind = true;
-                    break;
-                }
-                Vec3 R = r.dir / dot(r.dir, fwd) - fwd, U = u.dir / dot(u.dir, fwd) - fwd;
-                px = dot(d, R) / (z * dot(R, R));
-                py = dot(d, U) / (z * dot(U, U));
-            }
-            x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+    double lo[3], hi[3];
+    v.index_bounds(lo, hi);
+    Mat4 m = v.index_to_world();
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    for (int i = 0; i < 8; ++i) {
+        Vec3 p = m.point({i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]});
+        double px, py;
+        if (cam.parallel) {
+            Vec3 R = r.origin - c.origin, U = u.origin - c.origin;
+            px = dot(p - c.origin, R) / dot(R, R);
+            py = dot(p - c.origin, U) / dot(U, U);
+        } else {
+            Vec3 d = p - cam.position;
+            double z = dot(d, fwd);
+            if (z <= 1e-9 * length(d)) return {0, w - 1, 0, h - 1};
+            Vec3 R = r.dir / dot(r.dir, fwd) - fwd, U = u.dir / dot(u.dir, fwd) - fwd;
+            px = dot(d, R) / (z * dot(R, R));
+            py = dot(d, U) / (z * dot(U, U));
         }
-        int ix0 = 0, ix1 = w - 1, iy0 = 0, iy1 = h - 1;
-        if (!behind) {
-            // px = nx in [-1, 1] left to right; py = ny in [-1, 1] bottom to top.
-            ix0 = static_cast<int>(std::floor((x0 + 1) * 0.5 * w)) - 1;
-            ix1 = static_cast<int>(std::ceil((x1 + 1) * 0.5 * w)) + 1;
-            iy0 = static_cast<int>(std::floor((1 - y1) * 0.5 * h)) - 1;
-            iy1 = static_cast<int>(std::ceil((1 - y0) * 0.5 * h)) + 1;
-        }
-        ix0 = std::max(ix0, 0), ix1 = std::min(ix1, w - 1);
-        iy0 = std::max(iy0, 0), iy1 = std::min(iy1, h - 1);
-        for (int y = iy0; y <= iy1 && ix0 <= ix1; ++y) {
-            span[y].first = std::min(span[y].first, ix0);
-            span[y].second = std::max(span[y].second, ix1);
-        }
+        x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
     }
-    return span;
+    // px = nx in [-1, 1] left to right; py = ny in [-1, 1] bottom to top.
+    auto clampi = [](double v, int lo_, int hi_) {
+        return static_cast<int>(std::clamp(v, static_cast<double>(lo_) - 1, static_cast<double>(hi_) + 1));
+    };
+    PixelRect q;
+    q.x0 = std::max(0, clampi(std::floor((x0 + 1) * 0.5 * w) - 1, 0, w));
+    q.x1 = std::min(w - 1, clampi(std::ceil((x1 + 1) * 0.5 * w) + 1, -1, w - 1));
+    q.y0 = std::max(0, clampi(std::floor((1 - y1) * 0.5 * h) - 1, 0, h));
+    q.y1 = std::min(h - 1, clampi(std::ceil((1 - y0) * 0.5 * h) + 1, -1, h - 1));
+    return q;
 }
 
 }  // namespace
@@ -705,22 +699,51 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         tracers.back().uu = dot(fr.up, fr.up);
         tracers.back().perspective = !fr.parallel;
     }
-    auto spans = row_spans(volumes, camera, st.width, st.height);
+    // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
+    // a ray tests only those (cost follows the volumes on screen, not all of them), and a
+    // tile no volume touches costs nothing.
+    constexpr int kTile = 16;
+    const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
+    std::vector<PixelRect> rects;
+    for (const auto& v : volumes)
+        if (!v.crop.empty()) rects.push_back(volume_rect(v, camera, st.width, st.height));
+    std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
+    for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
+        const PixelRect& q = rects[static_cast<size_t>(i)];
+        if (q.x1 < q.x0 || q.y1 < q.y0) continue;
+        for (int ty = q.y0 / kTile; ty <= q.y1 / kTile; ++ty)
+            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx)
+                tile_volumes[static_cast<size_t>(ty) * tw + tx].push_back(i);
+    }
     std::atomic<uint64_t> traced{0};
     if (!vs.empty()) {
         parallel_rows(
-            st.height, threads,
-            [&](int id, int y) {
-                auto [x0, x1] = spans[y];
-                if (x1 >= x0) traced += static_cast<uint64_t>(x1 - x0 + 1);
-                const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
-                for (int x = x0; x <= x1; ++x) {
-                    double tmax = depth.t_max
-                                      ? depth.t_max[static_cast<size_t>(y) * st.width + x]
-                                      : std::numeric_limits<double>::infinity();
-                    const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
-                    tracers[id].trace(nx, ny, tmax, img.pixel(x, y));
+            tw * th, threads,
+            [&](int id, int t) {
+                const std::vector<int>& cand = tile_volumes[static_cast<size_t>(t)];
+                if (cand.empty()) return;
+                const int tx = t % tw, ty = t / tw;
+                const int x0 = tx * kTile, y0 = ty * kTile;
+                const int x1 = std::min(st.width, x0 + kTile), y1 = std::min(st.height, y0 + kTile);
+                uint64_t n = 0;
+                for (int y = y0; y < y1; ++y) {
+                    const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
+                    for (int x = x0; x < x1; ++x) {
+                        bool inside = false;
+                        for (int c : cand) {
+                            const PixelRect& q = rects[static_cast<size_t>(c)];
+                            inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
+                        }
+                        if (!inside) continue;
+                        ++n;
+                        double tmax = depth.t_max
+                                          ? depth.t_max[static_cast<size_t>(y) * st.width + x]
+                                          : std::numeric_limits<double>::infinity();
+                        const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
+                        tracers[id].trace(nx, ny, tmax, img.pixel(x, y), cand);
+                    }
                 }
+                traced += n;
             },
             progress);
     }
