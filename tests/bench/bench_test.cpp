@@ -51,3 +51,46 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
     EXPECT_FALSE(tu::read_text(dir + "/fps_vs_k.png").empty());
     EXPECT_NE(r.table().find("cpu/multi"), std::string::npos);
 }
+
+#include "ui/bench/error_vs_time.h"
+
+TEST(ErrorVsTime, ParetoFront) {
+    std::vector<EvtRow> rows(4);
+    rows[0].ms = 10, rows[0].error.rmse = 0.01;   // fast, rough: front
+    rows[1].ms = 40, rows[1].error.rmse = 0.001;  // slow, accurate: front
+    rows[2].ms = 50, rows[2].error.rmse = 0.01;   // slower and no better than 0: dominated
+    rows[3].ms = 11, rows[3].error.rmse = 0.01;   // as good as 0, within the time tolerance: front
+    mark_pareto_front(rows, 0.2);
+    EXPECT_TRUE(rows[0].on_front);
+    EXPECT_TRUE(rows[1].on_front);
+    EXPECT_FALSE(rows[2].on_front);
+    EXPECT_TRUE(rows[3].on_front);
+}
+
+TEST(ErrorVsTime, QuickSweepOnASampleConfig) {
+    EvtOptions o;
+    o.scene = tu::source_path("sample_configs/two_cubes.json");
+    o.quick = true;
+    o.width = o.height = 48;
+    o.repeats = 1;
+    o.reference_refine = 2;
+    std::ostringstream log;
+    EvtReport r = run_error_vs_time(o, log);
+    ASSERT_GE(r.rows.size(), 4u);
+    int defaults = 0;
+    for (const auto& row : r.rows) {
+        EXPECT_TRUE(std::isfinite(row.error.rmse)) << row.name;
+        EXPECT_GT(row.ms, 0) << row.name;
+        defaults += row.is_default;
+    }
+    EXPECT_EQ(defaults, 1);
+    // (No monotonicity check in the step: the cubes' ramp reaches opacity 1 on a face, a
+    // stiff medium whose grazing rays make the error non-monotone in the step.)
+    std::string dir = tu::temp_dir("evt");
+    write_evt_csv(r, dir + "/e.csv");
+    size_t lines = 0;
+    for (char c : tu::read_text(dir + "/e.csv")) lines += c == '\n';
+    EXPECT_EQ(lines, r.rows.size() + 1);
+    plot_evt(r, dir + "/e.png");
+    EXPECT_FALSE(tu::read_text(dir + "/e.png").empty());
+}

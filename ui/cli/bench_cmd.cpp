@@ -9,10 +9,50 @@
 
 #include "plugin/base/error.h"
 #include "ui/bench/bench.h"
+#include "ui/bench/error_vs_time.h"
 
 namespace mvr {
 
+// mvr bench --error-vs-time SCENE [--quick] [--out DIR] [--size WxH]
+int cmd_error_vs_time(int argc, char** argv) {
+    EvtOptions o;
+    for (int i = 2; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) fail(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--error-vs-time") {
+            o.scene = value();
+        } else if (a == "--quick") {
+            o.quick = true;
+            o.width = o.height = 96;
+            o.repeats = 1;
+            o.reference_refine = 4;
+        } else if (a == "--out") {
+            o.out_dir = value();
+        } else if (a == "--size") {
+            std::string s = value();
+            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
+                fail("--size must be WxH");
+        } else {
+            fail("unknown option " + a + " for --error-vs-time (--quick, --out DIR, --size WxH)");
+        }
+    }
+    std::filesystem::create_directories(o.out_dir);
+    EvtReport r = run_error_vs_time(o, std::cerr);
+    std::string stem = std::filesystem::path(o.scene).stem().string();
+    write_evt_csv(r, o.out_dir + "/error_vs_time_" + stem + ".csv");
+    plot_evt(r, o.out_dir + "/error_vs_time_" + stem + ".png");
+    std::string t = r.table();
+    std::fputs(t.c_str(), stdout);
+    std::printf("wrote %s/error_vs_time_%s.csv and .png\n", o.out_dir.c_str(), stem.c_str());
+    return 0;
+}
+
 int cmd_bench(int argc, char** argv) {
+    for (int i = 2; i < argc; ++i)
+        if (std::string(argv[i]) == "--error-vs-time") return cmd_error_vs_time(argc, argv);
     BenchOptions o;
     for (int i = 2; i < argc; ++i) {
         std::string a = argv[i];
