@@ -31,7 +31,7 @@ const Case kCases[] = {
     {"default", 0.6 / 255, 3.0 / 255},          {"exploded", 0.6 / 255, 3.0 / 255},
     {"overlapped", 0.6 / 255, 3.0 / 255},       {"two_cubes", 0.6 / 255, 3.0 / 255},
     {"three_cubes", 0.6 / 255, 3.0 / 255},      {"two_cubes_overlap", 0.6 / 255, 3.0 / 255},
-    {"real_mr_kmeans", 0.6 / 255, 3.0 / 255},
+    {"real_mr_kmeans", 0.6 / 255, 3.0 / 255},   {"atlas", 0.6 / 255, 3.0 / 255},
 };
 
 Image render_small(const std::string& config, float bg[3]) {

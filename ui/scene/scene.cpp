@@ -12,6 +12,7 @@
 #include "plugin/base/json.h"
 #include "transfer_functions/presets.h"
 #include "transfer_functions/tf_io.h"
+#include "ui/scene/atlas.h"
 #include "ui/scene/builders.h"
 #include "ui/scene/embedded.h"  // generated: kDefaultSceneJson, kBuiltinTfs
 
@@ -157,6 +158,12 @@ void parse_data(const Value& v, const std::string& file, const std::string& dir,
             pr.error(*p, "phantom \"size\" must be 32..512");
         pr.finish();
     }
+    if (const Value* a = r.get("atlas")) {
+        ObjectReader ar(*a, file, "\"atlas\"");
+        d.atlas_parcels = ar.integer("parcels", 1);
+        if (d.atlas_parcels < 1 || d.atlas_parcels > 64) ar.error(*a, "\"parcels\" must be 1..64");
+        ar.finish();
+    }
     if (const Value* s = r.get("stack")) {
         ObjectReader sr(*s, file, "\"stack\"");
         d.stack.spacing = vec3(sr, "spacing", d.stack.spacing);
@@ -253,8 +260,8 @@ void parse_render(const Value& v, const std::string& file, SceneDesc& s) {
         s.background[i] = static_cast<float>(bg[i]);
     }
     s.backend = r.string("backend", "cpu");
-    if (s.backend != "cpu")
-        r.error(*v.find("backend"), "unknown backend \"" + s.backend + "\" (this build has: cpu)");
+    if (s.backend != "cpu" && s.backend != "gl" && s.backend != "auto")
+        r.error(*v.find("backend"), "unknown backend \"" + s.backend + "\" (cpu, gl, auto)");
     r.finish();
 }
 
@@ -337,7 +344,8 @@ SceneDesc parse_scene_value(const Value& root, const std::string& path, const st
     if (const Value* re = r.get("render")) parse_render(*re, path, s);
     r.finish();
     if (!s.tissues_given && s.data.kind == DataDesc::Kind::Phantom) s.tissues = default_phantom_tissues();
-    if (!s.tissues_given && s.data.kind == DataDesc::Kind::Files && !s.data.labels.empty())
+    if (!s.tissues_given && s.data.kind == DataDesc::Kind::Files && !s.data.labels.empty() &&
+        s.data.atlas_parcels == 0)
         r.error(root, "a scene with a label map needs \"tissues\" (which labels form which volume)");
     return s;
 }
@@ -528,6 +536,11 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
 
         // Resolve label names and decide which tissues need a mask.
         std::vector<TissueDesc> tissues = desc.tissues;
+        if (desc.data.atlas_parcels > 0) {
+            if (!have_labels) fail(desc.file + ": \"atlas\" needs a label map");
+            if (desc.tissues_given) fail(desc.file + ": \"atlas\" replaces \"tissues\"; give one or the other");
+            tissues = atlas_tissues(labels, names, desc.data.kind == DataDesc::Kind::Phantom);
+        }
         if (tissues.empty()) {
             TissueDesc t;
             t.name = "ct";
@@ -633,6 +646,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
             plan.notes.push_back(s);
         }
         // The label map is not kept: masks hold what rendering needs.
+        if (desc.data.atlas_parcels > 1) split_into_parcels(plan, desc.data.atlas_parcels);
     }
     if (!desc.sample_distance_given && scene.ct) {
         Vec3 sp = scene.ct->spacing();
@@ -686,8 +700,11 @@ std::string RenderPlan::str() const {
         s += "overlaps: none -- no two volume boxes intersect, so no sample ever needs the "
              "overlap combination\n";
     } else {
-        s += "overlaps (boxes intersect; combined by \"" + std::string(overlap_name(settings.overlap)) + "\"):";
-        for (const auto& o : overlaps) s += " " + o.first + "/" + o.second;
+        s += "overlaps (" + std::to_string(overlaps.size()) + " pairs of boxes intersect; combined by \"" +
+             std::string(overlap_name(settings.overlap)) + "\"):";
+        const size_t shown = std::min<size_t>(overlaps.size(), 12);
+        for (size_t i = 0; i < shown; ++i) s += " " + overlaps[i].first + "/" + overlaps[i].second;
+        if (shown < overlaps.size()) s += " ... (" + std::to_string(overlaps.size() - shown) + " more)";
         s += "\n";
     }
     size_t resident = ct_bytes + mask_bytes + table_bytes;

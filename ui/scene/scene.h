@@ -58,6 +58,9 @@ struct DataDesc {
     std::string ct, labels, label_names;  // absolute paths (resolved against the config)
     StackOptions stack;
     CubesDesc cubes;
+    // "atlas": {"parcels": N}: one volume per label (per parcel of a label when N > 1)
+    // instead of the tissue table.
+    int atlas_parcels = 0;
 };
 
 struct CameraDesc {
