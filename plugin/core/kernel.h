@@ -55,7 +55,16 @@ struct VolumeSetup {
     float ds = 1, inv_unit = 1;
     bool linear = true;
     bool simd = false;  // the vector path handles this volume (type, sizes, interpolation)
+    // Empty-space skipping: bricks of kBrick^3 voxels of the crop box; a brick is visible
+    // when some sample inside it can have opacity (mask and transfer function). Rays sample
+    // only the stretches through visible bricks. Off when (nearly) every brick is visible.
+    bool skip = false;
+    int bdims[3] = {0, 0, 0};
+    double crop_lo[3] = {0, 0, 0};
+    std::vector<uint8_t> brick_visible;
 };
+
+constexpr int kBrick = 8;
 
 // One contiguous run of samples of one volume within a subspace.
 struct Run {

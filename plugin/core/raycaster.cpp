@@ -7,6 +7,9 @@
 #include <cstdio>
 #include <limits>
 #include <thread>
+#include <map>
+#include <mutex>
+#include <tuple>
 
 #include "plugin/base/error.h"
 #include "plugin/core/kernel.h"
@@ -270,6 +273,7 @@ void sample_run(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
 
 namespace {
 
+using kernel::kBrick;
 using kernel::kTauMax;
 using kernel::Lut;
 using kernel::Run;
@@ -354,6 +358,130 @@ Frame camera_frame(const Camera& cam, int w, int h) {
     return f;
 }
 
+// Per-brick scalar range and mask maximum of a volume's crop box (each brick's voxels plus
+// the one-voxel border that trilinear samples inside it can reach). Depends only on the data,
+// so it is computed once per (grid, mask, crop) and kept; the transfer function decides per
+// render which bricks are visible.
+struct BrickData {
+    int bdims[3];
+    std::vector<float> lo, hi;   // stored values
+    std::vector<uint8_t> mmax;   // mask maximum (255 without a mask)
+};
+
+struct BrickKey {
+    const void* grid;
+    const void* mask;
+    std::array<int, 3> lo, hi;
+    bool operator<(const BrickKey& o) const {
+        return std::tie(grid, mask, lo, hi) < std::tie(o.grid, o.mask, o.lo, o.hi);
+    }
+};
+
+struct BrickEntry {
+    std::weak_ptr<const std::vector<uint8_t>> grid_data, mask_data;  // detect reuse of addresses
+    std::shared_ptr<const BrickData> data;
+};
+
+std::mutex g_brick_mutex;
+std::map<BrickKey, BrickEntry> g_bricks;
+
+template <typename T>
+void brick_ranges(const Grid& g, const IndexBox& crop, const uint8_t* mask, BrickData& b) {
+    const T* d = reinterpret_cast<const T*>(g.data->data());
+    auto cs = crop.size();
+    for (int a = 0; a < 3; ++a) b.bdims[a] = (cs[a] + kBrick - 1) / kBrick;
+    size_t n = static_cast<size_t>(b.bdims[0]) * b.bdims[1] * b.bdims[2];
+    b.lo.assign(n, INFINITY);
+    b.hi.assign(n, -INFINITY);
+    b.mmax.assign(n, mask ? 0 : 255);
+    // Each voxel updates the bricks whose extended range [B*i - 1, B*(i+1)] ... holds it:
+    // its own brick, and the previous one along an axis when it sits on that brick's border.
+    for (int k = 0; k < cs[2]; ++k)
+        for (int j = 0; j < cs[1]; ++j) {
+            const T* row = d + g.index(crop.lo[0], crop.lo[1] + j, crop.lo[2] + k);
+            const uint8_t* mrow = mask ? mask + (static_cast<size_t>(k) * cs[1] + j) * cs[0] : nullptr;
+            int bk[2] = {k / kBrick, (k % kBrick == 0 && k > 0) ? k / kBrick - 1 : -1};
+            int bj[2] = {j / kBrick, (j % kBrick == 0 && j > 0) ? j / kBrick - 1 : -1};
+            for (int i = 0; i < cs[0]; ++i) {
+                float v = static_cast<float>(row[i]);
+                uint8_t m = mrow ? mrow[i] : 255;
+                int bi[2] = {i / kBrick, (i % kBrick == 0 && i > 0) ? i / kBrick - 1 : -1};
+                for (int z : bk) {
+                    if (z < 0) continue;
+                    for (int y : bj) {
+                        if (y < 0) continue;
+                        for (int x : bi) {
+                            if (x < 0) continue;
+                            size_t q = (static_cast<size_t>(z) * b.bdims[1] + y) * b.bdims[0] + x;
+                            if (v == v) {
+                                b.lo[q] = std::min(b.lo[q], v);
+                                b.hi[q] = std::max(b.hi[q], v);
+                            }
+                            b.mmax[q] = std::max(b.mmax[q], m);
+                        }
+                    }
+                }
+            }
+        }
+}
+
+std::shared_ptr<const BrickData> bricks_for(const RenderVolume& v) {
+    BrickKey key{v.grid->data.get(), v.mask ? v.mask.get() : nullptr, v.crop.lo, v.crop.hi};
+    {
+        std::lock_guard<std::mutex> lock(g_brick_mutex);
+        auto it = g_bricks.find(key);
+        if (it != g_bricks.end() && !it->second.grid_data.expired() &&
+            (!v.mask || !it->second.mask_data.expired()) &&
+            it->second.grid_data.lock() == v.grid->data && (!v.mask || it->second.mask_data.lock() == v.mask))
+            return it->second.data;
+    }
+    auto b = std::make_shared<BrickData>();
+    const Grid& g = *v.grid;
+    const uint8_t* m = v.mask ? v.mask->data() : nullptr;
+    switch (g.type) {
+        case ScalarType::UInt8: brick_ranges<uint8_t>(g, v.crop, m, *b); break;
+        case ScalarType::Int8: brick_ranges<int8_t>(g, v.crop, m, *b); break;
+        case ScalarType::UInt16: brick_ranges<uint16_t>(g, v.crop, m, *b); break;
+        case ScalarType::Int16: brick_ranges<int16_t>(g, v.crop, m, *b); break;
+        case ScalarType::UInt32: brick_ranges<uint32_t>(g, v.crop, m, *b); break;
+        case ScalarType::Int32: brick_ranges<int32_t>(g, v.crop, m, *b); break;
+        case ScalarType::Float32: brick_ranges<float>(g, v.crop, m, *b); break;
+        case ScalarType::Float64: brick_ranges<double>(g, v.crop, m, *b); break;
+    }
+    std::lock_guard<std::mutex> lock(g_brick_mutex);
+    if (g_bricks.size() > 512) g_bricks.clear();  // a bound, not an LRU: scenes rarely change
+    BrickEntry e;
+    e.grid_data = v.grid->data;
+    if (v.mask) e.mask_data = v.mask;
+    e.data = b;
+    g_bricks[key] = e;
+    return b;
+}
+
+// Which bricks can show anything under the volume's transfer function.
+void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
+    auto b = bricks_for(v);
+    for (int a = 0; a < 3; ++a) {
+        s.bdims[a] = b->bdims[a];
+        s.crop_lo[a] = v.crop.lo[a];
+    }
+    const Grid& g = *v.grid;
+    s.brick_visible.assign(b->lo.size(), 0);
+    size_t visible = 0;
+    for (size_t q = 0; q < b->lo.size(); ++q) {
+        if (b->mmax[q] == 0 || !(b->lo[q] <= b->hi[q])) continue;
+        double x0 = b->lo[q] * g.rescale_slope + g.rescale_intercept;
+        double x1 = b->hi[q] * g.rescale_slope + g.rescale_intercept;
+        if (x0 > x1) std::swap(x0, x1);
+        if (v.tf.max_opacity(x0, x1) > 0) {
+            s.brick_visible[q] = 1;
+            ++visible;
+        }
+    }
+    // Skipping pays only where a good part of the box is empty.
+    s.skip = visible < 0.85 * static_cast<double>(b->lo.size());
+}
+
 std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
                                        const RenderSettings& st, const Frame& fr) {
     std::vector<VolumeSetup> out;
@@ -413,6 +541,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         // and (except 8-bit, which guards its reads) x pairs that stay inside each row.
         bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
                        g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
+        brick_visibility(v, s);
         s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
                  (g.type == ScalarType::UInt8 || g.dims[0] >= 2) &&
                  (!s.mask || s.mask_bytes >= 4);
@@ -423,8 +552,9 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
 
 struct Active {
     const VolumeSetup* v;
-    RayInterval iv;
-    Vec3 p0;    // index position of sample kb
+    RayInterval iv;     // the volume's whole interval (its ends carry the partial lengths)
+    int64_t b0, b1;     // the samples of this piece: all of iv, or a stretch through visible bricks
+    Vec3 p0;    // index position of sample iv.k_begin
     Vec3 step;  // index step per sample
     float len_b, len_e;
 };
@@ -458,14 +588,20 @@ struct Tracer {
             Active a;
             a.v = &v;
             a.iv = iv;
+            a.b0 = iv.k_begin;
+            a.b1 = iv.k_end;
             a.p0 = o + d * (static_cast<double>(iv.k_begin) * ds);
             a.step = d * ds;
             a.len_b = static_cast<float>(segment_length(iv.k_begin, ds, iv.t_in, iv.t_out));
             a.len_e = static_cast<float>(segment_length(iv.k_end, ds, iv.t_in, iv.t_out));
-            act.push_back(a);
-            kmin = std::min(kmin, iv.k_begin);
-            kmax = std::max(kmax, iv.k_end);
+            stats.samples_inside += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
+            if (v.skip) {
+                if (!add_visible_pieces(a, o, d, ds)) continue;
+            } else {
+                act.push_back(a);
+            }
         }
+        for (const auto& a : act) kmin = std::min(kmin, a.b0), kmax = std::max(kmax, a.b1);
         if (act.empty()) return;
         ++stats.rays;
         const int K = st.subspace_length;
@@ -485,14 +621,14 @@ struct Tracer {
             int64_t next = std::numeric_limits<int64_t>::max();  // next volume entry after s0
             int64_t end = std::numeric_limits<int64_t>::max();   // first exit of an active one
             for (const auto& a : act) {
-                if (a.iv.k_end < s0) continue;
-                if (a.iv.k_begin > s0) {
-                    next = std::min(next, a.iv.k_begin);
+                if (a.b1 < s0) continue;
+                if (a.b0 > s0) {
+                    next = std::min(next, a.b0);
                     continue;
                 }
                 ++nactive;
                 only = &a;
-                end = std::min(end, a.iv.k_end);
+                end = std::min(end, a.b1);
             }
             if (nactive == 0) {
                 if (next == std::numeric_limits<int64_t>::max()) break;
@@ -503,7 +639,7 @@ struct Tracer {
             if (nactive == 1 && only->v->simd && kernel::simd_enabled()) {
                 // One volume until it exits or another enters: sample and composite directly.
                 const Active& a = *only;
-                int64_t e = std::min(a.iv.k_end, next - 1);
+                int64_t e = std::min(a.b1, next - 1);
                 Run r = make_run(a, s0, e, 0);
                 int taken = 0;
                 int done = kernel::sample_direct_simd(*a.v, r, out, term, &taken);
@@ -528,8 +664,8 @@ struct Tracer {
             if (nactive > 1) s1 = std::min(s1, std::max(s0, std::min(end, next - 1)));
             int nvol = 0;
             for (const auto& a : act) {
-                if (a.iv.k_end < s0 || a.iv.k_begin > s1) continue;
-                Run r = make_run(a, std::max(a.iv.k_begin, s0), std::min(a.iv.k_end, s1), s0);
+                if (a.b1 < s0 || a.b0 > s1) continue;
+                Run r = make_run(a, std::max(a.b0, s0), std::min(a.b1, s1), s0);
                 kernel::sample_run(*a.v, r, slots, st.overlap);
                 stats.samples += static_cast<uint64_t>(r.n);
                 ++nvol;
@@ -551,13 +687,78 @@ struct Tracer {
             s0 = s1 + 1;
             if (tau_rate <= 0) L = std::min(K, 2 * L);
         }
+        const VolumeSetup* prev = nullptr;
         for (const auto& a : act) {
+            if (a.v == prev) continue;  // pieces of one volume share its interval
+            prev = a.v;
             int64_t hi = std::min(a.iv.k_end, k_stop);
             if (hi >= a.iv.k_begin) stats.samples_needed += static_cast<uint64_t>(hi - a.iv.k_begin + 1);
         }
         for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
         // Premultiplied colour never exceeds opacity.
         for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+    }
+
+    // Walks the ray through the volume's bricks (a 3D DDA in brick units) and adds one piece
+    // per stretch of visible bricks, as sample ranges. False when no brick on the ray is visible.
+    bool add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds) {
+        const VolumeSetup& v = *a.v;
+        const double t0 = a.iv.t_in, t1 = a.iv.t_out;
+        // Brick coordinates along the ray: b(t) = (o + t d - crop_lo) / B.
+        double q[3], dq[3];
+        int cell[3], stepc[3];
+        double tnext[3], tdelta[3];
+        for (int c = 0; c < 3; ++c) {
+            q[c] = (o[c] + t0 * d[c] - v.crop_lo[c]) / kBrick;
+            dq[c] = d[c] / kBrick;
+            cell[c] = std::clamp(static_cast<int>(std::floor(q[c])), 0, v.bdims[c] - 1);
+            if (dq[c] > 0) {
+                stepc[c] = 1;
+                tdelta[c] = 1.0 / dq[c];
+                tnext[c] = t0 + (cell[c] + 1 - q[c]) / dq[c];
+            } else if (dq[c] < 0) {
+                stepc[c] = -1;
+                tdelta[c] = -1.0 / dq[c];
+                tnext[c] = t0 + (cell[c] - q[c]) / dq[c];
+            } else {
+                stepc[c] = 0;
+                tdelta[c] = INFINITY;
+                tnext[c] = INFINITY;
+            }
+        }
+        const size_t before = act.size();
+        double t = t0, open = -1;
+        auto close = [&](double until) {
+            int64_t k0 = std::max(a.iv.k_begin, static_cast<int64_t>(std::floor(open / ds - 0.5)) + 1);
+            int64_t k1 = std::min(a.iv.k_end, static_cast<int64_t>(std::ceil(until / ds + 0.5)) - 1);
+            if (k1 < k0) return;
+            if (act.size() > before && act.back().b1 + 1 >= k0) {
+                act.back().b1 = std::max(act.back().b1, k1);  // touching pieces merge
+            } else {
+                Active p = a;
+                p.b0 = k0;
+                p.b1 = k1;
+                act.push_back(p);
+            }
+        };
+        for (int guard = 0; guard < 3 * (v.bdims[0] + v.bdims[1] + v.bdims[2]) + 8; ++guard) {
+            double texit = std::min({tnext[0], tnext[1], tnext[2], t1});
+            size_t b = (static_cast<size_t>(cell[2]) * v.bdims[1] + cell[1]) * v.bdims[0] + cell[0];
+            bool vis = v.brick_visible[b] != 0;
+            if (vis && open < 0) open = t;
+            if (!vis && open >= 0) {
+                close(t);
+                open = -1;
+            }
+            if (texit >= t1) break;
+            int c = tnext[0] <= tnext[1] && tnext[0] <= tnext[2] ? 0 : (tnext[1] <= tnext[2] ? 1 : 2);
+            t = tnext[c];
+            tnext[c] += tdelta[c];
+            cell[c] += stepc[c];
+            if (cell[c] < 0 || cell[c] >= v.bdims[c]) break;  // left the grid (rounding at t1)
+        }
+        if (open >= 0) close(t1);
+        return act.size() > before;
     }
 
     // The run of volume a's samples ka..kb, written into slots from s0 on.
@@ -753,6 +954,7 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
             stats->rays += t.stats.rays;
             stats->samples += t.stats.samples;
             stats->samples_needed += t.stats.samples_needed;
+            stats->samples_inside += t.stats.samples_inside;
             stats->subspaces += t.stats.subspaces;
             stats->single_volume_subspaces += t.stats.single_volume_subspaces;
             stats->subspaces_skipped += t.stats.subspaces_skipped;

@@ -45,6 +45,8 @@ struct RenderStats {
     // Samples inside a volume up to where each ray terminated (all of them for rays that did
     // not): what an ideal caster must take. samples / samples_needed is the overshoot.
     uint64_t samples_needed = 0;
+    // Samples of all volume intervals, before termination and empty-space skipping.
+    uint64_t samples_inside = 0;
     uint64_t subspaces = 0;         // subspaces sampled and composited
     uint64_t single_volume_subspaces = 0;  // ... of them with one volume (smart selector path)
     uint64_t subspaces_skipped = 0;  // subspaces jumped over (no volume touches them)
