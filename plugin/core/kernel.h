@@ -110,5 +110,8 @@ const char* simd_target();
 // Forces the scalar path everywhere (tests and the bench compare the two).
 void set_simd_enabled(bool on);
 bool simd_enabled();
+// Turns empty-space skipping (bricks) off everywhere (tests compare with and without).
+void set_skipping_enabled(bool on);
+bool skipping_enabled();
 
 }  // namespace mvr::kernel

@@ -93,6 +93,11 @@ std::atomic<bool> g_simd{true};
 }
 void set_simd_enabled(bool on) { g_simd = on; }
 bool simd_enabled() { return g_simd; }
+namespace {
+std::atomic<bool> g_skip{true};
+}
+void set_skipping_enabled(bool on) { g_skip = on; }
+bool skipping_enabled() { return g_skip; }
 
 namespace {
 
@@ -479,7 +484,7 @@ void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
         }
     }
     // Skipping pays only where a good part of the box is empty.
-    s.skip = visible < 0.85 * static_cast<double>(b->lo.size());
+    s.skip = kernel::skipping_enabled() && visible < 0.85 * static_cast<double>(b->lo.size());
 }
 
 std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
