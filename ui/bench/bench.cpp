@@ -129,7 +129,7 @@ struct Config {
 
 // Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
 // parallel camera, a faint constant opacity so no ray terminates.
-double measure_throughput(int size, int threads_hint) {
+double measure_throughput(int size, int threads_hint, std::string* simd) {
     CubesDesc d;
     d.count = 1;
     d.size = size;
@@ -151,6 +151,7 @@ double measure_throughput(int size, int threads_hint) {
         RenderStats s;
         render_cpu(cs.volumes, cam, st, &s);
         rates.push_back(s.samples / std::max(1e-9, s.seconds));
+        if (simd) *simd = s.simd;
     }
     return median(rates);
 }
@@ -164,7 +165,8 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         for (double g : o.gaps) configs.push_back({n, g, o.default_k, "distance"});
     for (int k : o.ks) configs.push_back({2, 0.0, k, "k-sweep"});
 
-    rep.kernel_throughput = measure_throughput(std::min(o.cube_size, 128), 0);
+    std::string simd;
+    rep.kernel_throughput = measure_throughput(std::min(o.cube_size, 128), 0, &simd);
     std::unique_ptr<VtkRig> probe;
     std::string gl = "no GL (VTK part skipped)";
     if (o.vtk) {
@@ -173,8 +175,8 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         gl = probe->renderer();
     }
     char buf[512];
-    std::snprintf(buf, sizeof buf, "%s, %u hardware threads; GL: %s", cpu_name().c_str(),
-                  std::thread::hardware_concurrency(), gl.c_str());
+    std::snprintf(buf, sizeof buf, "%s, %u hardware threads, CPU kernel instruction set %s; GL: %s",
+                  cpu_name().c_str(), std::thread::hardware_concurrency(), simd.c_str(), gl.c_str());
     rep.machine = buf;
     log << "machine: " << rep.machine << "\n";
     log << "mvr-cpu kernel throughput on long rays: " << rep.kernel_throughput / 1e6 << " M samples/s\n";
@@ -219,13 +221,15 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             BenchRow r = row("mvr-cpu");
             r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
             std::vector<double> ms;
-            double samples = 0;
+            double samples = 0, needed = 0;
             for (int f = 0; f < o.frames; ++f) {
                 RenderStats s;
                 render_cpu(cs.volumes, frame_camera(base, f), st, &s);
                 ms.push_back(s.seconds * 1e3);
                 samples += s.samples;
+                needed += s.samples_needed;
             }
+            r.overshoot = needed > 0 ? samples / needed : 1.0;
             r.median_ms = median(ms);
             r.fps = 1e3 / r.median_ms;
             r.samples_per_pixel = samples / o.frames / (double(o.width) * o.height);
@@ -295,7 +299,7 @@ std::string BenchReport::table() const {
     std::snprintf(buf, sizeof buf, "mvr-cpu kernel throughput (long rays): %.1f M samples/s\n\n",
                   kernel_throughput / 1e6);
     out << buf;
-    out << "cubes gap  | mvr-cpu fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  frame/floor\n";
+    out << "cubes gap  | mvr-cpu fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  frame/floor  taken/needed\n";
     std::map<std::pair<int, double>, std::map<std::string, const BenchRow*>> by;
     for (const auto& r : rows)
         if (r.experiment == "distance") by[{r.count, r.gap}][r.backend] = &r;
@@ -311,10 +315,10 @@ std::string BenchReport::table() const {
         double rm = vm ? c->fps / vm->fps : NAN, rs = vs ? c->fps / vs->fps : NAN;
         double fl = c->floor_ms > 0 ? c->median_ms / c->floor_ms : NAN;
         std::snprintf(buf, sizeof buf,
-                      "%d   %5.2f  | %9.1f  %.4f  | %9.2f  %.4f  | %9.1f  %.4f%s | %8.1fx %7.2fx %8.2fx\n",
+                      "%d   %5.2f  | %9.1f  %.4f  | %9.2f  %.4f  | %9.1f  %.4f%s | %8.1fx %7.2fx %8.2fx %10.2fx\n",
                       key.first, key.second, c->fps, c->error.rmse, vm ? vm->fps : NAN,
                       vm ? vm->error.rmse : NAN, vs ? vs->fps : NAN, vs ? vs->error.rmse : NAN,
-                      vs && !vs->correct ? "*" : " ", rm, rs, fl);
+                      vs && !vs->correct ? "*" : " ", rm, rs, fl, c->overshoot);
         out << buf;
         // Targets (issue 5): 50x multi at 50% overlap, 100x touching and at every gap;
         // 2x separate volumes where they are correct; within 3x of the floor.
@@ -336,6 +340,10 @@ std::string BenchReport::table() const {
             std::snprintf(w, sizeof w, "%d cubes gap %.2f: frame %.2fx the floor > 3x", key.first, key.second, fl);
             miss(w);
         }
+        if (c->overshoot > 1.1) {
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: %.2fx the samples needed > 1.1x", key.first, key.second, c->overshoot);
+            miss(w);
+        }
     }
     out << "(* vtk-separate is wrong where volumes overlap: it composites whole volumes in depth order)\n";
     out << "\nK sweep (2 cubes, touching):\n";
@@ -352,12 +360,12 @@ std::string BenchReport::table() const {
 void write_bench_csv(const BenchReport& r, const std::string& path) {
     std::ofstream out(path);
     if (!out) fail(path + ": cannot write");
-    out << "experiment,count,gap,backend,k,width,height,frames,median_ms,fps,samples_per_pixel,floor_ms,rmse,max_abs,psnr,correct\n";
+    out << "experiment,count,gap,backend,k,width,height,frames,median_ms,fps,samples_per_pixel,floor_ms,overshoot,rmse,max_abs,psnr,correct\n";
     for (const auto& x : r.rows) {
         char buf[512];
-        std::snprintf(buf, sizeof buf, "%s,%d,%g,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.6g,%.6g,%.3f,%d\n",
+        std::snprintf(buf, sizeof buf, "%s,%d,%g,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.6g,%.6g,%.3f,%d\n",
                       x.experiment.c_str(), x.count, x.gap, x.backend.c_str(), x.k, x.width, x.height,
-                      x.frames, x.median_ms, x.fps, x.samples_per_pixel, x.floor_ms, x.error.rmse,
+                      x.frames, x.median_ms, x.fps, x.samples_per_pixel, x.floor_ms, x.overshoot, x.error.rmse,
                       x.error.max_abs, x.error.psnr, x.correct ? 1 : 0);
         out << buf;
     }

@@ -35,6 +35,7 @@ struct BenchRow {
     double median_ms = 0, fps = 0;
     double samples_per_pixel = -1;  // -1: not known (VTK)
     double floor_ms = -1;           // mvr-cpu: samples / measured kernel throughput
+    double overshoot = -1;          // mvr-cpu: samples taken / samples inside before termination
     ImageError error;               // frame 0 against the reference image
     bool correct = true;            // false: a known-wrong picture (separate volumes overlapping)
 };
