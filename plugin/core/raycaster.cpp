@@ -548,7 +548,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
                        g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
         brick_visibility(v, s);
         s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
-                 (g.type == ScalarType::UInt8 || g.dims[0] >= 2) &&
+                 (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
                  (!s.mask || s.mask_bytes >= 4);
         out.push_back(std::move(s));
     }
