@@ -15,6 +15,7 @@
 #include <new>
 #include <type_traits>
 
+#include "loaders/dicom/dicom.h"
 #include "plugin/base/error.h"
 
 namespace fs = std::filesystem;
@@ -33,6 +34,8 @@ const char* format_name(ImageFormat f) {
             return "VTK image data";
         case ImageFormat::Stack:
             return "image stack";
+        case ImageFormat::Dicom:
+            return "DICOM";
         case ImageFormat::Unknown:
             break;
     }
@@ -45,8 +48,12 @@ static bool ends_with(const std::string& s, const std::string& tail) {
 
 ImageFormat format_from_path(const std::string& path) {
     std::error_code ec;
-    if (!path.empty() && fs::is_directory(path, ec)) return ImageFormat::Stack;
     std::string p = io_detail::lowercase(path);
+    bool known_ext = ends_with(p, ".nii") || ends_with(p, ".nii.gz") || ends_with(p, ".nrrd") ||
+                     ends_with(p, ".nhdr") || ends_with(p, ".mha") || ends_with(p, ".mhd") ||
+                     ends_with(p, ".vti");
+    if (!known_ext && dicom::is_dicom_path(path)) return ImageFormat::Dicom;
+    if (!path.empty() && fs::is_directory(path, ec)) return ImageFormat::Stack;
     if (ends_with(p, ".nii") || ends_with(p, ".nii.gz")) return ImageFormat::Nifti;
     if (ends_with(p, ".nrrd") || ends_with(p, ".nhdr")) return ImageFormat::Nrrd;
     if (ends_with(p, ".mha") || ends_with(p, ".mhd")) return ImageFormat::MetaImage;
@@ -75,7 +82,8 @@ static void check_loaded(const std::string& path, const Grid& g) {
 LoadedImage load_image(const std::string& path, const LoadOptions& options) {
     ImageFormat f = format_from_path(path);
     std::error_code ec;
-    if (f != ImageFormat::Stack && !fs::exists(path, ec)) fail(path + ": file not found");
+    if (f != ImageFormat::Stack && f != ImageFormat::Dicom && !fs::exists(path, ec))
+        fail(path + ": file not found");
     LoadedImage out;
     try {
         switch (f) {
@@ -94,10 +102,13 @@ LoadedImage load_image(const std::string& path, const LoadOptions& options) {
             case ImageFormat::Stack:
                 out = io_detail::load_stack(path, options);
                 break;
+            case ImageFormat::Dicom:
+                out = dicom::load(path, options);
+                break;
             case ImageFormat::Unknown:
                 fail(path +
                      ": unknown image format (expected .nii, .nii.gz, .nrrd, .nhdr, "
-                     ".mha, .mhd, .vti, a directory or a slice pattern)");
+                     ".mha, .mhd, .vti, DICOM, a directory or a slice pattern)");
         }
     } catch (const std::bad_alloc&) {
         fail(path + ": out of memory while loading");
@@ -147,6 +158,8 @@ void save_image(const Grid& grid, const std::string& path, const SaveOptions& op
         case ImageFormat::Stack:
             io_detail::save_stack(grid, path, options);
             break;
+        case ImageFormat::Dicom:
+            fail(path + ": writing DICOM is not supported here (save as .nii.gz or .nrrd)");
         case ImageFormat::Unknown:
             fail(path +
                  ": cannot tell the format to write from the name (use .nii, .nii.gz, "

@@ -19,10 +19,11 @@ namespace mvr {
 // Called with a fraction in [0, 1] during long loads; may be empty.
 using ProgressFn = std::function<void(double)>;
 
-enum class ImageFormat { Unknown, Nifti, Nrrd, MetaImage, Vti, Stack };
+enum class ImageFormat { Unknown, Nifti, Nrrd, MetaImage, Vti, Stack, Dicom };
 const char* format_name(ImageFormat f);
 // From the path: .nii/.nii.gz -> Nifti, .nrrd/.nhdr -> Nrrd, .mha/.mhd -> MetaImage, .vti,
-// a directory or a pattern containing '%' or '*' -> Stack.
+// a directory or a pattern containing '%' or '*' -> Stack; a DICOM file (.dcm, DICOMDIR, the
+// DICM marker), a folder holding DICOM files, or either with "#series=UID" -> Dicom.
 ImageFormat format_from_path(const std::string& path);
 
 struct StackOptions {
@@ -36,6 +37,9 @@ struct StackOptions {
 struct LoadOptions {
     StackOptions stack;
     ProgressFn progress;
+    // DICOM folders: the SeriesInstanceUID to load (same as "PATH#series=UID"); empty: the CT
+    // series with the most slices (see docs/dicom.md).
+    std::string dicom_series;
 };
 
 // A segment of a 3D Slicer .seg.nrrd or a label description entry.
@@ -50,7 +54,7 @@ struct LabelInfo {
 struct LoadedImage {
     Grid grid;
     ImageFormat format = ImageFormat::Unknown;
-    std::vector<LabelInfo> segments;  // filled for .seg.nrrd
+    std::vector<LabelInfo> segments;  // filled for .seg.nrrd and DICOM SEG
     std::vector<std::string> notes;   // e.g. "sform used (qform code 0)"
 };
 

@@ -5,14 +5,14 @@ set(MVR_ITK_DATA "/usr/share/doc/insighttoolkit5-examples/examples/Data")
 set(MVR_NIBABEL_DATA "/usr/lib/python3/dist-packages/nibabel/tests/data")
 
 add_library(mvr_testing INTERFACE)
-foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_scene mvr_vtk mvr_bench)
+foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom mvr_scene mvr_vtk mvr_bench)
   if(TARGET ${lib})
     target_link_libraries(mvr_testing INTERFACE ${lib})
   endif()
 endforeach()
 
 # One test executable per area: tests/<area>/*_test.cpp.
-set(MVR_TEST_AREAS base tf core loaders phantom scene vtk cli bench)
+set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl)
 foreach(area ${MVR_TEST_AREAS})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
   if(NOT srcs)

@@ -17,12 +17,14 @@
 #include <vtkVolume.h>
 #include <vtkVolumeProperty.h>
 
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <vector>
 
 #include "plugin/base/error.h"
 #include "plugin/core/raycaster.h"
+#include "plugin/vtk/gl/gl_renderer.h"
 #include "plugin/vtk/vtk_convert.h"
 
 namespace {
@@ -58,6 +60,12 @@ struct vtkMvrSubspaceMapperInternals {
     vtkSmartPointer<vtkTextureObject> texture;
     mvr::RenderStats stats;
     bool warned_blend = false;
+    // GL backend: the renderer (textures, program cache) and the captured depth buffer.
+    mvr::gl::GlRenderer gl;
+    vtkSmartPointer<vtkTextureObject> depth;
+    vtkOpenGLRenderWindow* depth_window = nullptr;
+    int last_backend = -1;
+    bool warned_fallback = false;
 };
 
 vtkStandardNewMacro(vtkMvrSubspaceMapper);
@@ -72,6 +80,23 @@ void vtkMvrSubspaceMapper::PrintSelf(ostream& os, vtkIndent indent) {
     os << indent << "SubspaceLength: " << this->SubspaceLength << "\n";
     os << indent << "TerminationOpacity: " << this->TerminationOpacity << "\n";
     os << indent << "NumberOfThreads: " << this->NumberOfThreads << "\n";
+    os << indent << "Backend: "
+       << (this->Backend == CPU ? "CPU" : this->Backend == GL ? "GL" : "Auto") << "\n";
+    os << indent << "LookupTableSize: " << this->LookupTableSize << "\n";
+}
+
+int vtkMvrSubspaceMapper::GetLastBackend() const { return this->Internals->last_backend; }
+
+std::string vtkMvrSubspaceMapper::GetLastShaderSource() const {
+    return this->Internals->last_backend == GL ? this->Internals->gl.source() : std::string();
+}
+
+int vtkMvrSubspaceMapper::GetNumberOfShaderCompiles() const {
+    return this->Internals->gl.counters().compiles;
+}
+
+int vtkMvrSubspaceMapper::GetNumberOfTableUploads() const {
+    return this->Internals->gl.counters().table_uploads;
 }
 
 void vtkMvrSubspaceMapper::SetMaskInputData(int port, vtkImageData* mask) {
@@ -98,6 +123,10 @@ void vtkMvrSubspaceMapper::ReleaseGraphicsResources(vtkWindow* win) {
         this->Internals->quad.reset();
     }
     if (this->Internals->texture) this->Internals->texture->ReleaseGraphicsResources(win);
+    this->Internals->gl.release(win);
+    if (this->Internals->depth) this->Internals->depth->ReleaseGraphicsResources(win);
+    this->Internals->depth = nullptr;
+    this->Internals->depth_window = nullptr;
 }
 
 void vtkMvrSubspaceMapper::Render(vtkRenderer* ren, vtkVolume* vol) {
@@ -179,6 +208,23 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
     st.termination = this->TerminationOpacity;
     st.threads = this->NumberOfThreads;
+    st.lut_size = this->LookupTableSize;
+
+    if (this->Backend != CPU) {
+        try {
+            this->RenderGL(ren, volumes, cam, st);
+            in.last_backend = GL;
+            return;
+        } catch (const std::exception& e) {
+            if (this->Backend == GL) throw;  // reported by Render()
+            if (!in.warned_fallback) {
+                vtkWarningMacro(<< "mvr: the GL backend cannot render this scene (" << e.what()
+                                << "); rendering on the CPU");
+                in.warned_fallback = true;
+            }
+        }
+    }
+    in.last_backend = CPU;
 
     // Depth of the opaque geometry already drawn -> the farthest t each ray may reach.
     std::vector<float> depth(static_cast<size_t>(w) * h);
@@ -208,6 +254,48 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
         std::copy_n(img.pixel(0, h - 1 - y), static_cast<size_t>(w) * 4,
                     &bottom_up[static_cast<size_t>(y) * w * 4]);
     this->DrawImage(ren, bottom_up.data(), w, h);
+}
+
+void vtkMvrSubspaceMapper::RenderGL(vtkRenderer* ren, const std::vector<mvr::RenderVolume>& volumes,
+                                    const mvr::Camera& cam, const mvr::RenderSettings& st) {
+    auto& in = *this->Internals;
+    auto* win = vtkOpenGLRenderWindow::SafeDownCast(ren->GetRenderWindow());
+    if (!win) throw mvr::Error("render window is not an OpenGL window");
+    auto t0 = std::chrono::steady_clock::now();
+    in.gl.prepare(win, volumes, st);
+    in.stats = mvr::RenderStats{};
+    if (!in.gl.has_volumes()) return;
+    int w = 0, h = 0, x0 = 0, y0 = 0;
+    ren->GetTiledSizeAndOrigin(&w, &h, &x0, &y0);
+
+    // The depth of the opaque geometry VTK drew before the volume pass, copied out of the
+    // framebuffer (a texture attached to the framebuffer being drawn must not be sampled).
+    if (!in.depth || in.depth_window != win || in.depth->GetWidth() != static_cast<unsigned>(w) ||
+        in.depth->GetHeight() != static_cast<unsigned>(h)) {
+        if (in.depth && in.depth_window == win) in.depth->ReleaseGraphicsResources(win);
+        in.depth = vtkSmartPointer<vtkTextureObject>::New();
+        in.depth->SetContext(win);
+        if (!in.depth->AllocateDepth(w, h, vtkTextureObject::Float32))
+            throw mvr::Error("could not allocate the depth texture");
+        in.depth_window = win;
+    }
+    in.depth->CopyFromFrameBuffer(x0, y0, 0, 0, w, h);
+
+    mvr::gl::GlView view;
+    view.camera = cam;
+    view.origin[0] = x0;
+    view.origin[1] = y0;
+    view.size[0] = w;
+    view.size[1] = h;
+    view.depth = in.depth;
+    vtkMatrix4x4* proj = ren->GetActiveCamera()->GetCompositeProjectionTransformMatrix(
+        ren->GetTiledAspectRatio(), -1, 1);
+    bool ok = true;
+    view.ndc_to_world = mvr::inverse(mvr::vtkconv::mat_from_vtk(proj), &ok);
+    if (!ok) view.depth = nullptr;  // a degenerate projection: no depth limit
+    in.gl.draw(view);
+    in.stats.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 void vtkMvrSubspaceMapper::DrawImage(vtkRenderer* ren, const float* rgba, int w, int h) {

@@ -14,7 +14,12 @@
  * Because vtkMultiVolume requires a vtkGPUVolumeRayCastMapper, an existing scene switches to
  * mvr by replacing vtkGPUVolumeRayCastMapper::New() with vtkMvrSubspaceMapper::New().
  *
- * The CPU backend renders on the host threads; SampleDistance (world units) is the step.
+ * Two backends give the same picture within stated tolerances (docs/gl_backend.md): GL runs
+ * the ray caster as a GLSL program generated for the scene (CT and masks as 8/16-bit 3D
+ * textures, transfer functions as tables; a transfer-function edit never recompiles), CPU
+ * renders on the host threads and draws the image (the default, which also counts samples).
+ * Auto uses GL and falls back to the CPU, with one warning, where GL cannot hold the scene.
+ * SampleDistance (world units) is the step.
  * AutoAdjustSampleDistances, cropping, clipping planes, shading, gradient opacity, blend modes
  * other than composite and multi-component data are not supported and are ignored (a warning
  * is logged once for the ones that change the picture).
@@ -27,12 +32,19 @@
 
 #include <map>
 #include <memory>
+#include <string>
+#include <vector>
 
 class vtkImageData;
 class vtkOpenGLQuadHelper;
 class vtkTextureObject;
 
 struct vtkMvrSubspaceMapperInternals;
+namespace mvr {
+struct Camera;
+struct RenderSettings;
+struct RenderVolume;
+}  // namespace mvr
 
 class vtkMvrSubspaceMapper : public vtkGPUVolumeRayCastMapper {
 public:
@@ -41,6 +53,32 @@ public:
     void PrintSelf(ostream& os, vtkIndent indent) override;
 
     enum OverlapModes { Sequential = 0, Weighted = 1, Extinction = 2 };
+    enum Backends { CPU = 0, GL = 1, Auto = 2 };
+
+    ///@{
+    /// Which backend renders (default CPU; Auto: GL, or the CPU where GL cannot hold the scene).
+    vtkSetClampMacro(Backend, int, CPU, Auto);
+    vtkGetMacro(Backend, int);
+    void SetBackendToCPU() { this->SetBackend(CPU); }
+    void SetBackendToGL() { this->SetBackend(GL); }
+    void SetBackendToAuto() { this->SetBackend(Auto); }
+    ///@}
+
+    /// The backend that drew the last frame (CPU or GL), -1 before the first.
+    int GetLastBackend() const;
+
+    ///@{
+    /// Transfer-function table entries per volume (default 4096), both backends.
+    vtkSetClampMacro(LookupTableSize, int, 2, 1 << 20);
+    vtkGetMacro(LookupTableSize, int);
+    ///@}
+
+    /// GL backend: the fragment shader of the last frame ("" when the CPU drew it).
+    std::string GetLastShaderSource() const;
+    /// GL backend: programs compiled so far (the cache hits a program by its source).
+    int GetNumberOfShaderCompiles() const;
+    /// GL backend: how often the transfer-function tables were written to the GPU.
+    int GetNumberOfTableUploads() const;
 
     ///@{
     /// How samples of several volumes at one point combine (default Extinction).
@@ -74,7 +112,8 @@ public:
      */
     void SetMaskInputData(int port, vtkImageData* mask);
 
-    /// Seconds and samples of the last render.
+    /// Seconds and samples of the last render (GL: host time of the draw call, 0 samples:
+    /// the GPU does not count them).
     double GetLastRenderSeconds() const;
     vtkTypeUInt64 GetLastSampleCount() const;
 
@@ -98,12 +137,17 @@ protected:
     int SubspaceLength = 32;
     double TerminationOpacity = 0.99;
     int NumberOfThreads = 0;
+    int Backend = CPU;
+    int LookupTableSize = 4096;
 
 private:
     vtkMvrSubspaceMapper(const vtkMvrSubspaceMapper&) = delete;
     void operator=(const vtkMvrSubspaceMapper&) = delete;
     void RenderInternal(vtkRenderer* ren, vtkVolume* vol);
     void DrawImage(vtkRenderer* ren, const float* rgba_bottom_up, int w, int h);
+    // Draws the frame with the GL backend; throws mvr::Error where it cannot.
+    void RenderGL(vtkRenderer* ren, const std::vector<mvr::RenderVolume>& volumes,
+                  const mvr::Camera& camera, const mvr::RenderSettings& settings);
 
     std::unique_ptr<vtkMvrSubspaceMapperInternals> Internals;
 };

@@ -1,7 +1,7 @@
 file(GLOB MVR_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(MVR_CLI_SOURCES)
   add_executable(mvr ${MVR_CLI_SOURCES})
-  target_link_libraries(mvr PRIVATE mvr_scene mvr_bench)
+  target_link_libraries(mvr PRIVATE mvr_scene mvr_bench mvr_vtk)
   vtk_module_autoinit(TARGETS mvr MODULES ${VTK_LIBRARIES})
   set_target_properties(mvr PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 endif()

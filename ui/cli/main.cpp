@@ -13,10 +13,12 @@
 #include <string>
 #include <vector>
 
+#include "loaders/dicom/dicom.h"
 #include "loaders/image_io.h"
 #include "loaders/phantom/phantom.h"
 #include "plugin/base/error.h"
 #include "ui/cli/progress.h"
+#include "ui/cli/render_gl.h"
 #include "ui/scene/png.h"
 #include "ui/scene/scene.h"
 
@@ -33,7 +35,7 @@ const char* kUsage =
     "usage:\n"
     "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
     "             [--sample-distance MM] [--subspace K] [--threads N] [--reference]\n"
-    "             [--stats]\n"
+    "             [--stats] [--backend cpu|gl|auto]\n"
     "  mvr plan [SCENE] [--size WxH]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
@@ -59,7 +61,7 @@ struct Args {
 
 Args parse_args(int argc, char** argv) {
     static const std::vector<std::string> with_value = {
-        "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads"};
+        "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
                                                    "--no-noise", "--help", "-h"};
     Args a;
@@ -145,8 +147,17 @@ int cmd_render(const Args& a) {
         std::fprintf(stderr, "mvr: warning: nothing to render (see `mvr plan`); writing an empty image\n");
     RenderStats stats;
     Image im;
+    // --backend overrides the scene's render.backend; gl needs an X display (see render_gl.h).
+    const std::string* be = a.opt("--backend");
+    if (be && a.flag("--reference") && *be != "cpu") fail("--reference is computed on the CPU");
+    std::string note, gl_stats;
+    const std::string backend =
+        a.flag("--reference") ? "cpu" : cli::choose_backend(be ? *be : s.desc.backend, &note);
+    if (!note.empty()) std::fprintf(stderr, "mvr: %s\n", note.c_str());
     if (a.flag("--reference")) {
         im = render_reference(s.plan.volumes, s.camera, s.plan.settings);
+    } else if (backend == "gl") {
+        im = cli::render_scene_gl(s, a.flag("--stats") ? &gl_stats : nullptr);
     } else {
         im = render_scene(s, &stats, [&](double f) { bar.update("render", f); });
     }
@@ -156,7 +167,8 @@ int cmd_render(const Args& a) {
     write_png(im, s.desc.background.data(), *out);
     std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
                 im.height);
-    if (a.flag("--stats") && !a.flag("--reference")) std::printf("%s\n", stats.str().c_str());
+    if (a.flag("--stats") && !a.flag("--reference"))
+        std::printf("%s\n", backend == "gl" ? gl_stats.c_str() : stats.str().c_str());
     return 0;
 }
 
@@ -229,6 +241,8 @@ int cmd_info(const Args& a) {
         print_info(p.labels, "phantom labels", {}, {}, p.labels_info);
         return 0;
     }
+    // DICOM: the series (or SEG segments) found and what could not be read, then the load.
+    if (format_from_path(f) == ImageFormat::Dicom) std::printf("%s\n", dicom::describe(f).c_str());
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     LoadOptions lo;
     lo.progress = [&](double x) { bar.update("load", x); };

@@ -40,9 +40,10 @@ std::string resolve(const std::string& dir, const std::string& p) {
 std::string require_existing(const ObjectReader& r, const Value& at, const std::string& dir,
                              const std::string& rel, const std::string& what) {
     std::string p = resolve(dir, rel);
-    // Patterns (image stacks) are checked by the loader.
+    // Patterns (image stacks) are checked by the loader; "DIR#series=UID" picks a DICOM series.
     bool pattern = p.find('%') != std::string::npos || p.find('*') != std::string::npos;
-    if (!pattern && !fs::exists(p)) r.error(at, what + " not found: " + p);
+    std::string file = p.substr(0, p.find("#series="));
+    if (!pattern && !fs::exists(file)) r.error(at, what + " not found: " + file);
     return p;
 }
 

@@ -1,0 +1,741 @@
+#include "plugin/vtk/gl/gl_renderer.h"
+
+#include <vtkOpenGLFramebufferObject.h>
+#include <vtkOpenGLQuadHelper.h>
+#include <vtkOpenGLRenderWindow.h>
+#include <vtkOpenGLShaderCache.h>
+#include <vtkOpenGLState.h>
+#include <vtkShaderProgram.h>
+#include <vtkSmartPointer.h>
+#include <vtkTextureObject.h>
+#include <vtkWeakPointer.h>
+#include <vtk_glew.h>  // before any other GL header
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <unordered_map>
+
+#include "plugin/base/error.h"
+#include "plugin/vtk/gl/mask_atlas.h"
+
+namespace mvr::gl {
+
+std::string GlCounters::str() const {
+    return std::to_string(compiles) + " program(s) compiled, " + std::to_string(cache_hits) +
+           " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
+           std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
+           " table upload(s), " + std::to_string(draws) + " draw(s)";
+}
+
+namespace {
+
+// Optical depth that stands for an opaque sample (the CPU backend's kTauMax).
+constexpr double kTauMax = 1e4;
+
+// A volume's transfer-function table, built exactly like the CPU backend's (raycaster.cpp
+// build_lut): n entries over the TF's point range, entry = stored * scale + bias truncated
+// and clamped. `main` holds r, g, b and the opacity of a full step ds; `aux` the opacity per
+// unit distance and the optical depth of a full step.
+struct Table {
+    int n = 1;
+    float scale = 0, bias = 0.5f;
+    std::vector<float> main, aux;  // 4 floats per entry
+};
+
+Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
+    Table t;
+    double lo, hi;
+    tf.range(&lo, &hi);
+    if (!(hi > lo)) n = 1;
+    t.n = std::max(1, n);
+    t.main.resize(static_cast<size_t>(t.n) * 4);
+    t.aux.assign(static_cast<size_t>(t.n) * 4, 0.0f);
+    for (int i = 0; i < t.n; ++i) {
+        double s = t.n == 1 ? lo : lo + (hi - lo) * i / (t.n - 1);
+        Rgb c = tf.color_at(s);
+        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
+        double alpha = alphaFromOpacity(a, ds, tf.unit_distance);
+        double tau =
+            a >= 1.0 ? kTauMax : std::min(kTauMax, -(ds / tf.unit_distance) * std::log1p(-a));
+        t.main[i * 4 + 0] = static_cast<float>(std::clamp(c.r, 0.0, 1.0));
+        t.main[i * 4 + 1] = static_cast<float>(std::clamp(c.g, 0.0, 1.0));
+        t.main[i * 4 + 2] = static_cast<float>(std::clamp(c.b, 0.0, 1.0));
+        t.main[i * 4 + 3] = static_cast<float>(alpha);
+        t.aux[i * 4 + 0] = static_cast<float>(a);
+        t.aux[i * 4 + 1] = static_cast<float>(tau);
+    }
+    if (t.n > 1) {
+        double k = (t.n - 1) / (hi - lo);
+        t.scale = static_cast<float>(g.rescale_slope * k);
+        t.bias = static_cast<float>((g.rescale_intercept - lo) * k + 0.5);
+    }
+    return t;
+}
+
+struct Hasher {
+    uint64_t h = 1469598103934665603ull;
+    void bytes(const void* p, size_t n) {
+        const auto* c = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) {
+            h ^= c[i];
+            h *= 1099511628211ull;
+        }
+    }
+    void num(double v) { bytes(&v, sizeof v); }
+};
+
+// Everything a table depends on: a TF edit changes this key, and only the tables are redone.
+uint64_t table_key(const RenderVolume& v, const RenderSettings& st) {
+    Hasher h;
+    for (const auto& c : v.tf.color) {
+        h.num(c.x);
+        h.num(c.r);
+        h.num(c.g);
+        h.num(c.b);
+    }
+    h.num(-1);
+    for (const auto& o : v.tf.opacity) {
+        h.num(o.x);
+        h.num(o.a);
+    }
+    h.num(v.tf.unit_distance);
+    h.num(st.sample_distance);
+    h.num(st.lut_size);
+    h.num(v.grid->rescale_slope);
+    h.num(v.grid->rescale_intercept);
+    return h.h;
+}
+
+void col_major(const Mat4& m, float out[16]) {
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) out[c * 4 + r] = static_cast<float>(m(r, c));
+}
+
+void to_float3(const double in[3], float out[3]) {
+    for (int a = 0; a < 3; ++a) out[a] = static_cast<float>(in[a]);
+}
+
+unsigned gl_internal_format(TexelFormat f) {
+    switch (f) {
+        case TexelFormat::R8:
+            return GL_R8;
+        case TexelFormat::R8Snorm:
+            return GL_R8_SNORM;
+        case TexelFormat::R16:
+            return GL_R16;
+        case TexelFormat::R16Snorm:
+            return GL_R16_SNORM;
+        case TexelFormat::R32F:
+            return GL_R32F;
+    }
+    return GL_R32F;
+}
+
+// Per-volume uniform values, computed in prepare() (double precision), set in draw().
+struct VolumeParams {
+    float world_to_index[16];
+    float lo[3], hi[3];
+    float lut[4];
+    int rows[2];
+    float unit = 1;
+    bool mask = false;
+    float mask_lo[3], mask_max[3], mask_offset[3];
+};
+
+std::string uname(const char* base, size_t i) { return base + std::to_string(i); }
+
+}  // namespace
+
+struct GlRenderer::Impl {
+    struct GridTex {
+        std::shared_ptr<const Grid> grid;  // keeps the address unique while cached
+        vtkSmartPointer<vtkTextureObject> tex;
+        bool used = false;
+    };
+    struct Program {
+        std::string source;
+        std::unique_ptr<vtkOpenGLQuadHelper> quad;
+    };
+
+    vtkWeakPointer<vtkOpenGLRenderWindow> window;
+    vtkOpenGLRenderWindow* context = nullptr;  // the window the resources below belong to
+
+    std::map<const Grid*, GridTex> grids;
+    std::vector<const Grid*> grid_order;  // grid index in the plan -> cached grid
+
+    // Mask atlas: the masks it holds (kept alive) with their sizes, its pages, placements.
+    std::vector<std::pair<std::shared_ptr<const std::vector<uint8_t>>, std::array<int, 3>>>
+        atlas_masks;
+    std::vector<vtkSmartPointer<vtkTextureObject>> pages;
+    AtlasLayout atlas;
+    int mask_bits = 8, atlas_bits = 8;
+
+    std::vector<uint64_t> table_keys;
+    std::vector<Table> tables;
+    std::vector<std::array<int, 2>> table_rows;
+    vtkSmartPointer<vtkTextureObject> table_tex;
+    int table_width = 1;
+
+    std::unordered_map<uint64_t, Program> programs;
+    Program* program = nullptr;
+    ProgramPlan plan;
+    bool have_plan = false;
+    std::string source;
+
+    std::vector<VolumeParams> params;
+    RenderSettings settings;
+    vtkSmartPointer<vtkTextureObject> no_depth;  // 1x1 stand-in when a view has no depth
+    GlCounters counters;
+
+    void release_data(vtkWindow* win);
+    void release_all(vtkWindow* win);
+    void bind_context(vtkOpenGLRenderWindow* win);
+    void upload_grid(GridTex& g);
+    void update_masks(const std::vector<const RenderVolume*>& vols);
+    void update_tables(const std::vector<const RenderVolume*>& vols, const RenderSettings& st);
+    void select_program();
+};
+
+void GlRenderer::Impl::release_data(vtkWindow* win) {
+    for (auto& kv : grids)
+        if (kv.second.tex && win) kv.second.tex->ReleaseGraphicsResources(win);
+    grids.clear();
+    grid_order.clear();
+    for (auto& p : pages)
+        if (p && win) p->ReleaseGraphicsResources(win);
+    pages.clear();
+    atlas_masks.clear();
+    atlas = AtlasLayout{};
+    if (table_tex && win) table_tex->ReleaseGraphicsResources(win);
+    table_tex = nullptr;
+    table_keys.clear();
+    tables.clear();
+    table_rows.clear();
+}
+
+void GlRenderer::Impl::release_all(vtkWindow* win) {
+    release_data(win);
+    for (auto& kv : programs)
+        if (kv.second.quad && win) kv.second.quad->ReleaseGraphicsResources(win);
+    programs.clear();
+    program = nullptr;
+    have_plan = false;
+    source.clear();
+    if (no_depth && win) no_depth->ReleaseGraphicsResources(win);
+    no_depth = nullptr;
+    context = nullptr;
+}
+
+void GlRenderer::Impl::bind_context(vtkOpenGLRenderWindow* win) {
+    if (context == win && window) return;
+    // Another window (or the old one is gone): GL objects of one context mean nothing in
+    // another. Free them where the old window still exists, forget them otherwise.
+    release_all(window ? static_cast<vtkWindow*>(window.GetPointer()) : nullptr);
+    window = win;
+    context = win;
+}
+
+void GlRenderer::Impl::upload_grid(GridTex& g) {
+    const Grid& grid = *g.grid;
+    const int max3d = vtkTextureObject::GetMaximumTextureSize3D(context);
+    for (int a = 0; a < 3; ++a)
+        if (grid.dims[a] > max3d)
+            fail("GL backend: a grid of " + std::to_string(grid.dims[0]) + "x" +
+                 std::to_string(grid.dims[1]) + "x" + std::to_string(grid.dims[2]) +
+                 " voxels exceeds this GL's 3D texture size (" + std::to_string(max3d) +
+                 "); use the CPU backend");
+    TexelFormat f = texel_format(grid.type);
+    auto tex = vtkSmartPointer<vtkTextureObject>::New();
+    tex->SetContext(context);
+    tex->SetInternalFormat(gl_internal_format(f));
+    tex->SetFormat(GL_RED);
+    tex->SetWrapS(vtkTextureObject::ClampToEdge);
+    tex->SetWrapT(vtkTextureObject::ClampToEdge);
+    tex->SetWrapR(vtkTextureObject::ClampToEdge);
+    tex->SetMinificationFilter(vtkTextureObject::Linear);
+    tex->SetMagnificationFilter(vtkTextureObject::Linear);
+    const void* data = grid.data->data();
+    std::vector<float> widened;  // 32-bit integers and doubles: no 32-bit normalised format
+    int vtk_type = VTK_FLOAT;
+    switch (grid.type) {
+        case ScalarType::UInt8:
+            vtk_type = VTK_UNSIGNED_CHAR;
+            break;
+        case ScalarType::Int8:
+            vtk_type = VTK_SIGNED_CHAR;
+            break;
+        case ScalarType::UInt16:
+            vtk_type = VTK_UNSIGNED_SHORT;
+            break;
+        case ScalarType::Int16:
+            vtk_type = VTK_SHORT;
+            break;
+        case ScalarType::Float32:
+            vtk_type = VTK_FLOAT;
+            break;
+        case ScalarType::UInt32:
+        case ScalarType::Int32:
+        case ScalarType::Float64:
+            widened.resize(grid.voxel_count());
+            for (size_t i = 0; i < widened.size(); ++i)
+                widened[i] = static_cast<float>(grid.stored(i));
+            data = widened.data();
+            vtk_type = VTK_FLOAT;
+            break;
+    }
+    tex->SetDataType(tex->GetDefaultDataType(vtk_type));
+    if (!tex->Create3DFromRaw(grid.dims[0], grid.dims[1], grid.dims[2], 1, vtk_type,
+                              const_cast<void*>(data)))
+        fail("GL backend: could not create the 3D texture of a grid");
+    g.tex = tex;
+    ++counters.grid_uploads;
+}
+
+void GlRenderer::Impl::update_masks(const std::vector<const RenderVolume*>& vols) {
+    decltype(atlas_masks) want;
+    for (const RenderVolume* v : vols)
+        if (v->mask) want.push_back({v->mask, v->crop.size()});
+    if (want == atlas_masks && pages.size() == atlas.pages.size() && atlas_bits == mask_bits)
+        return;
+    for (auto& p : pages) p->ReleaseGraphicsResources(context);
+    pages.clear();
+    atlas_masks.clear();
+    atlas = AtlasLayout{};
+    if (want.empty()) return;
+    std::vector<std::array<int, 3>> sizes;
+    for (const auto& m : want) sizes.push_back(m.second);
+    atlas = pack_atlas(sizes, vtkTextureObject::GetMaximumTextureSize3D(context));
+    vtkOpenGLState* gs = context->GetState();
+    for (const auto& ps : atlas.pages) {
+        auto tex = vtkSmartPointer<vtkTextureObject>::New();
+        tex->SetContext(context);
+        // R8 by default (masks are most of the GPU memory of a segmented scene); llvmpipe
+        // returns filtered 8-bit texels rounded to 1/255, so set_mask_bits(16) trades twice
+        // the memory for CPU-exact mask fractions (docs/gl_backend.md).
+        tex->SetInternalFormat(mask_bits == 16 ? GL_R16 : GL_R8);
+        tex->SetFormat(GL_RED);
+        tex->SetDataType(GL_UNSIGNED_BYTE);
+        tex->SetWrapS(vtkTextureObject::ClampToEdge);
+        tex->SetWrapT(vtkTextureObject::ClampToEdge);
+        tex->SetWrapR(vtkTextureObject::ClampToEdge);
+        tex->SetMinificationFilter(vtkTextureObject::Linear);
+        tex->SetMagnificationFilter(vtkTextureObject::Linear);
+        // Zeros, so that texels between masks are defined (the shader never reads them).
+        std::vector<uint8_t> zeros(static_cast<size_t>(ps[0]) * ps[1] * ps[2], 0);
+        if (!tex->Create3DFromRaw(ps[0], ps[1], ps[2], 1, VTK_UNSIGNED_CHAR, zeros.data()))
+            fail("GL backend: could not create a mask atlas page");
+        pages.push_back(tex);
+    }
+    for (size_t i = 0; i < want.size(); ++i) {
+        const AtlasPlacement& pl = atlas.placements[i];
+        const auto& s = want[i].second;
+        if (want[i].first->size() != static_cast<size_t>(s[0]) * s[1] * s[2])
+            fail("GL backend: a mask does not match its crop box");
+        vtkTextureObject* tex = pages[pl.page];
+        tex->Activate();
+        gs->vtkglPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+        glTexSubImage3D(GL_TEXTURE_3D, 0, pl.offset[0], pl.offset[1], pl.offset[2], s[0], s[1],
+                        s[2], GL_RED, GL_UNSIGNED_BYTE, want[i].first->data());
+        tex->Deactivate();
+    }
+    atlas_masks = std::move(want);
+    atlas_bits = mask_bits;
+    ++counters.mask_uploads;
+}
+
+void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vols,
+                                     const RenderSettings& st) {
+    std::vector<uint64_t> keys;
+    for (const RenderVolume* v : vols) keys.push_back(table_key(*v, st));
+    if (keys == table_keys && table_tex) return;
+    tables.clear();
+    int longest = 1;
+    for (const RenderVolume* v : vols) {
+        tables.push_back(build_table(v->tf, *v->grid, st.sample_distance, st.lut_size));
+        longest = std::max(longest, tables.back().n);
+    }
+    // One row per table when it fits the texture width, else the table wraps over rows.
+    const int max2d = vtkTextureObject::GetMaximumTextureSize(context);
+    table_width = std::min(longest, max2d);
+    int rows = 0;
+    table_rows.clear();
+    for (const Table& t : tables) {
+        int r = (t.n + table_width - 1) / table_width;
+        table_rows.push_back({rows, rows + r});
+        rows += 2 * r;
+    }
+    if (rows > max2d) fail("GL backend: transfer-function tables exceed the texture size");
+    std::vector<float> texels(static_cast<size_t>(table_width) * rows * 4, 0.0f);
+    for (size_t i = 0; i < tables.size(); ++i) {
+        const Table& t = tables[i];
+        std::copy(t.main.begin(), t.main.end(),
+                  texels.begin() + static_cast<size_t>(table_rows[i][0]) * table_width * 4);
+        std::copy(t.aux.begin(), t.aux.end(),
+                  texels.begin() + static_cast<size_t>(table_rows[i][1]) * table_width * 4);
+    }
+    if (!table_tex) {
+        table_tex = vtkSmartPointer<vtkTextureObject>::New();
+        table_tex->SetContext(context);
+        table_tex->SetInternalFormat(GL_RGBA32F);
+        table_tex->SetFormat(GL_RGBA);
+        table_tex->SetDataType(GL_FLOAT);
+        table_tex->SetMinificationFilter(vtkTextureObject::Nearest);
+        table_tex->SetMagnificationFilter(vtkTextureObject::Nearest);
+        table_tex->SetWrapS(vtkTextureObject::ClampToEdge);
+        table_tex->SetWrapT(vtkTextureObject::ClampToEdge);
+    }
+    if (!table_tex->Create2DFromRaw(table_width, rows, 4, VTK_FLOAT, texels.data()))
+        fail("GL backend: could not write the transfer-function tables");
+    table_keys = std::move(keys);
+    ++counters.table_uploads;
+}
+
+void GlRenderer::Impl::select_program() {
+    std::string src = fragment_source(plan);
+    uint64_t key = source_hash(src);
+    auto it = programs.find(key);
+    if (it != programs.end() && it->second.source == src) {
+        if (program != &it->second) ++counters.cache_hits;
+        program = &it->second;
+        source = std::move(src);
+        return;
+    }
+    Program p;
+    p.source = src;
+    // The default vertex shader of the quad helper passes the full-viewport quad through.
+    p.quad = std::make_unique<vtkOpenGLQuadHelper>(context, nullptr, p.source.c_str(), "");
+    ++counters.compiles;
+    if (!p.quad->Program || !p.quad->Program->GetCompiled()) {
+        p.quad->ReleaseGraphicsResources(context);
+        fail("GL backend: the generated GLSL program did not compile (VTK logged the error)");
+    }
+    Program& slot = programs[key];
+    if (slot.quad) slot.quad->ReleaseGraphicsResources(context);  // hash collision: replace
+    slot = std::move(p);
+    program = &slot;
+    source = std::move(src);
+}
+
+GlRenderer::GlRenderer() : impl_(new Impl) {}
+
+GlRenderer::~GlRenderer() {
+    // GL objects need their context; VTK calls release() through the mapper's
+    // ReleaseGraphicsResources before a window goes away. If that did not happen and the
+    // window still exists, free them here.
+    if (impl_->window) impl_->release_all(impl_->window);
+}
+
+bool GlRenderer::has_volumes() const { return impl_->have_plan && !impl_->params.empty(); }
+const GlCounters& GlRenderer::counters() const { return impl_->counters; }
+const ProgramPlan& GlRenderer::plan() const { return impl_->plan; }
+const std::string& GlRenderer::source() const {
+    static const std::string none;
+    return impl_->have_plan ? impl_->source : none;
+}
+
+void GlRenderer::set_mask_bits(int bits) {
+    if (bits != 8 && bits != 16) fail("GL backend: mask textures are 8 or 16 bit");
+    impl_->mask_bits = bits;
+}
+
+int GlRenderer::mask_bits() const { return impl_->mask_bits; }
+
+void GlRenderer::invalidate() { impl_->release_data(impl_->window); }
+
+void GlRenderer::release(vtkWindow* win) {
+    impl_->release_all(win);
+    impl_->window = nullptr;
+}
+
+void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVolume>& volumes,
+                         const RenderSettings& st) {
+    Impl& m = *impl_;
+    if (!win) fail("GL backend: no OpenGL render window");
+    if (!(st.sample_distance > 0) || !std::isfinite(st.sample_distance))
+        fail("GL backend: sample distance must be a positive number");
+    if (st.lut_size < 1) fail("GL backend: table size must be positive");
+    m.bind_context(win);
+    m.settings = st;
+
+    std::vector<const RenderVolume*> vols;
+    for (const auto& v : volumes) {
+        if (!v.grid || !v.grid->data) fail("GL backend: volume \"" + v.name + "\" has no voxels");
+        if (v.crop.empty()) continue;  // empty: no code, no texture
+        vols.push_back(&v);
+    }
+    m.params.clear();
+    m.have_plan = false;
+    if (vols.empty()) return;
+
+    // Grids: one texture per distinct Grid, uploaded once; the rest of the cache is dropped.
+    for (auto& kv : m.grids) kv.second.used = false;
+    m.grid_order.clear();
+    ProgramPlan plan;
+    std::map<const Grid*, int> grid_index;
+    for (const RenderVolume* v : vols) {
+        const Grid* g = v->grid.get();
+        if (grid_index.count(g)) continue;
+        grid_index[g] = static_cast<int>(m.grid_order.size());
+        m.grid_order.push_back(g);
+        plan.grids.push_back({g->type});
+        Impl::GridTex& gt = m.grids[g];
+        if (!gt.tex) {
+            gt.grid = v->grid;
+            m.upload_grid(gt);
+        }
+        gt.used = true;
+    }
+    for (auto it = m.grids.begin(); it != m.grids.end();) {
+        if (it->second.used) {
+            ++it;
+            continue;
+        }
+        it->second.tex->ReleaseGraphicsResources(win);
+        it = m.grids.erase(it);
+    }
+    GLint units = 16;
+    glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
+
+    m.update_masks(vols);
+    m.update_tables(vols, st);
+    plan.mask_pages = static_cast<int>(m.pages.size());
+    plan.table_wrap = false;
+    for (const Table& t : m.tables) plan.table_wrap |= t.n > m.table_width;
+    if (static_cast<int>(plan.grids.size()) + plan.mask_pages + 2 > units)
+        fail("GL backend: the scene needs " +
+             std::to_string(plan.grids.size() + plan.mask_pages + 2) +
+             " texture units, this GL has " + std::to_string(units) +
+             " (distinct CT grids each take one)");
+    plan.subspace_length = st.subspace_length;
+    plan.overlap = st.overlap;
+
+    size_t mask_i = 0;
+    for (size_t i = 0; i < vols.size(); ++i) {
+        const RenderVolume& v = *vols[i];
+        VolumePlan vp;
+        vp.name = v.name;
+        vp.grid = grid_index[v.grid.get()];
+        vp.linear = v.interpolation == Interpolation::Linear;
+        VolumeParams p;
+        bool ok = true;
+        Mat4 w2i = inverse(v.index_to_world(), &ok);
+        if (!ok) fail("GL backend: volume \"" + v.name + "\" has a singular transform");
+        col_major(w2i, p.world_to_index);
+        double lo[3], hi[3];
+        v.index_bounds(lo, hi);
+        to_float3(lo, p.lo);
+        to_float3(hi, p.hi);
+        const Table& t = m.tables[i];
+        p.lut[0] = t.scale;
+        p.lut[1] = t.bias;
+        p.lut[2] = static_cast<float>(t.n - 1);
+        p.lut[3] = 0;
+        p.rows[0] = m.table_rows[i][0];
+        p.rows[1] = m.table_rows[i][1];
+        p.unit = static_cast<float>(v.tf.unit_distance);
+        if (v.mask) {
+            const AtlasPlacement& pl = m.atlas.placements[mask_i++];
+            vp.mask_page = pl.page;
+            p.mask = true;
+            auto cs = v.crop.size();
+            for (int a = 0; a < 3; ++a) {
+                p.mask_lo[a] = static_cast<float>(v.crop.lo[a]);
+                p.mask_max[a] = static_cast<float>(cs[a] - 1);
+                p.mask_offset[a] = static_cast<float>(pl.offset[a]);
+            }
+        }
+        plan.volumes.push_back(vp);
+        m.params.push_back(p);
+    }
+    // The same plan as last time: the same program, nothing to generate.
+    if (!m.program || plan != m.plan) {
+        m.plan = plan;
+        m.program = nullptr;  // stays null if the new program fails
+        m.select_program();
+    } else {
+        m.plan = plan;  // names may differ; they are not in the source
+    }
+    m.have_plan = true;
+}
+
+void GlRenderer::draw(const GlView& view) {
+    Impl& m = *impl_;
+    if (!has_volumes() || !m.program) return;
+    if (view.size[0] < 1 || view.size[1] < 1) return;
+    vtkOpenGLRenderWindow* win = m.context;
+    vtkShaderProgram* prog = m.program->quad->Program;
+    win->GetShaderCache()->ReadyShaderProgram(prog);
+    if (!prog->GetCompiled()) fail("GL backend: the program is not usable");
+
+    // Camera frame as RayGenerator builds it (double precision, then float uniforms).
+    const Camera& cam = view.camera;
+    Vec3 fwd = normalize(cam.focal_point - cam.position);
+    Vec3 right = normalize(cross(fwd, cam.view_up));
+    if (length(right) == 0) {
+        Vec3 alt = std::fabs(fwd.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
+        right = normalize(cross(fwd, alt));
+    }
+    Vec3 up = cross(right, fwd);
+    double aspect = static_cast<double>(view.size[0]) / view.size[1];
+    double half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
+    double half_w = half_h * aspect;
+    auto v3 = [](Vec3 v) { return std::array<float, 3>{float(v.x), float(v.y), float(v.z)}; };
+    prog->SetUniform3f("mvrCamPos", v3(cam.position).data());
+    prog->SetUniform3f("mvrCamForward", v3(fwd).data());
+    prog->SetUniform3f("mvrCamRight", v3(right * half_w).data());
+    prog->SetUniform3f("mvrCamUp", v3(up * half_h).data());
+    prog->SetUniformi("mvrParallel", cam.parallel ? 1 : 0);
+    const float vs[2] = {float(view.size[0]), float(view.size[1])};
+    prog->SetUniform2f("mvrViewportSize", vs);
+    prog->SetUniformf("mvrDs", static_cast<float>(m.settings.sample_distance));
+    prog->SetUniformf("mvrTermination", static_cast<float>(m.settings.termination));
+
+    // Textures: grids, mask pages, tables, depth; each on its own unit.
+    std::vector<vtkTextureObject*> active;
+    auto bind = [&](vtkTextureObject* t, const std::string& name) {
+        t->Activate();
+        active.push_back(t);
+        prog->SetUniformi(name.c_str(), t->GetTextureUnit());
+    };
+    for (size_t g = 0; g < m.grid_order.size(); ++g) {
+        const Grid& grid = *m.grids[m.grid_order[g]].grid;
+        bind(m.grids[m.grid_order[g]].tex, uname("mvrGrid", g));
+        const float inv[3] = {1.0f / grid.dims[0], 1.0f / grid.dims[1], 1.0f / grid.dims[2]};
+        const float size[3] = {float(grid.dims[0]), float(grid.dims[1]), float(grid.dims[2])};
+        prog->SetUniform3f(uname("mvrGridInvSize", g).c_str(), inv);
+        prog->SetUniform3f(uname("mvrGridSize", g).c_str(), size);
+    }
+    for (size_t p = 0; p < m.pages.size(); ++p) {
+        bind(m.pages[p], uname("mvrMaskPage", p));
+        const auto& s = m.atlas.pages[p];
+        const float inv[3] = {1.0f / s[0], 1.0f / s[1], 1.0f / s[2]};
+        prog->SetUniform3f(uname("mvrMaskPageInvSize", p).c_str(), inv);
+    }
+    bind(m.table_tex, "mvrTables");
+    prog->SetUniformi("mvrTableWidth", m.table_width);
+    vtkTextureObject* depth = view.depth;
+    if (!depth) {
+        // Samplers of different types may not share a unit, so the depth sampler always gets
+        // a texture of its own; mvrUseDepth = 0 keeps the shader from reading it.
+        if (!m.no_depth) {
+            m.no_depth = vtkSmartPointer<vtkTextureObject>::New();
+            m.no_depth->SetContext(win);
+            float one = 1.0f;
+            m.no_depth->CreateDepthFromRaw(1, 1, vtkTextureObject::Float32, VTK_FLOAT, &one);
+        }
+        depth = m.no_depth;
+    }
+    bind(depth, "mvrDepth");
+    prog->SetUniformi("mvrUseDepth", view.depth ? 1 : 0);
+    float ndc[16];
+    col_major(view.ndc_to_world, ndc);
+    prog->SetUniformMatrix4x4("mvrNdcToWorld", ndc);
+
+    for (size_t i = 0; i < m.params.size(); ++i) {
+        VolumeParams& p = m.params[i];
+        prog->SetUniformMatrix4x4(uname("mvrWorldToIndex", i).c_str(), p.world_to_index);
+        prog->SetUniform3f(uname("mvrBoxLo", i).c_str(), p.lo);
+        prog->SetUniform3f(uname("mvrBoxHi", i).c_str(), p.hi);
+        prog->SetUniform4f(uname("mvrLut", i).c_str(), p.lut);
+        prog->SetUniform2i(uname("mvrLutRows", i).c_str(), p.rows);
+        prog->SetUniformf(uname("mvrUnit", i).c_str(), p.unit);
+        if (p.mask) {
+            prog->SetUniform3f(uname("mvrMaskLo", i).c_str(), p.mask_lo);
+            prog->SetUniform3f(uname("mvrMaskMax", i).c_str(), p.mask_max);
+            prog->SetUniform3f(uname("mvrMaskOffset", i).c_str(), p.mask_offset);
+        }
+    }
+
+    vtkOpenGLState* gs = win->GetState();
+    vtkOpenGLState::ScopedglEnableDisable blend(gs, GL_BLEND);
+    vtkOpenGLState::ScopedglEnableDisable depth_test(gs, GL_DEPTH_TEST);
+    vtkOpenGLState::ScopedglBlendFuncSeparate func(gs);
+    vtkOpenGLState::ScopedglDepthMask mask(gs);
+    gs->vtkglEnable(GL_BLEND);
+    gs->vtkglDisable(GL_DEPTH_TEST);
+    gs->vtkglDepthMask(GL_FALSE);
+    // Premultiplied colour over what is in the framebuffer: C + (1 - A) dst.
+    gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    m.program->quad->Render();
+    for (auto it = active.rbegin(); it != active.rend(); ++it) (*it)->Deactivate();
+    ++m.counters.draws;
+}
+
+Image GlRenderer::render_image(vtkOpenGLRenderWindow* win, const std::vector<RenderVolume>& volumes,
+                               const Camera& camera, const RenderSettings& st, double* seconds) {
+    if (!win) fail("GL backend: no OpenGL render window");
+    win->MakeCurrent();
+    prepare(win, volumes, st);
+    Image img(st.width, st.height);
+    if (seconds) *seconds = 0;
+    if (!has_volumes()) return img;
+
+    auto color = vtkSmartPointer<vtkTextureObject>::New();
+    color->SetContext(win);
+    color->SetInternalFormat(GL_RGBA32F);
+    color->SetFormat(GL_RGBA);
+    color->SetDataType(GL_FLOAT);
+    if (!color->Allocate2D(st.width, st.height, 4, VTK_FLOAT))
+        fail("GL backend: could not allocate a float render target");
+    auto fbo = vtkSmartPointer<vtkOpenGLFramebufferObject>::New();
+    fbo->SetContext(win);
+    vtkOpenGLState* gs = win->GetState();
+    gs->PushFramebufferBindings();
+    std::vector<float> pixels(static_cast<size_t>(st.width) * st.height * 4);
+    std::string error;
+    {
+        fbo->Bind();
+        fbo->AddColorAttachment(0, color);
+        fbo->ActivateDrawBuffers(1);
+        fbo->ActivateReadBuffer(0);
+        const char* desc = nullptr;
+        if (!vtkOpenGLFramebufferObject::GetFrameBufferStatus(GL_FRAMEBUFFER, desc)) {
+            error =
+                std::string("GL backend: float render target is incomplete: ") + (desc ? desc : "");
+        } else {
+            vtkOpenGLState::ScopedglViewport vp(gs);
+            vtkOpenGLState::ScopedglEnableDisable scissor(gs, GL_SCISSOR_TEST);
+            vtkOpenGLState::ScopedglClearColor clear(gs);
+            gs->vtkglDisable(GL_SCISSOR_TEST);
+            gs->vtkglViewport(0, 0, st.width, st.height);
+            gs->vtkglClearColor(0, 0, 0, 0);
+            gs->vtkglClear(GL_COLOR_BUFFER_BIT);
+            GlView view;
+            view.camera = camera;
+            view.size[0] = st.width;
+            view.size[1] = st.height;
+            while (glGetError() != GL_NO_ERROR) {
+            }
+            glFinish();
+            auto t0 = std::chrono::steady_clock::now();
+            try {
+                draw(view);
+                glFinish();
+            } catch (const std::exception& e) {
+                error = e.what();
+            }
+            if (seconds)
+                *seconds =
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            gs->vtkglPixelStorei(GL_PACK_ALIGNMENT, 4);
+            glReadPixels(0, 0, st.width, st.height, GL_RGBA, GL_FLOAT, pixels.data());
+            GLenum e = glGetError();
+            if (error.empty() && e != GL_NO_ERROR)
+                error = "GL backend: OpenGL error " + std::to_string(e) + " while drawing";
+        }
+        fbo->RemoveColorAttachment(0);
+    }
+    gs->PopFramebufferBindings();
+    fbo->ReleaseGraphicsResources(win);
+    color->ReleaseGraphicsResources(win);
+    if (!error.empty()) fail(error);
+    for (int y = 0; y < st.height; ++y)  // GL rows go up, mvr images down
+        std::memcpy(img.pixel(0, st.height - 1 - y), &pixels[static_cast<size_t>(y) * st.width * 4],
+                    sizeof(float) * 4 * st.width);
+    return img;
+}
+
+}  // namespace mvr::gl

@@ -1,0 +1,196 @@
+// The subspace march of a scene with several visible volumes (DESIGN.md: the paper's method
+// with per-ray intervals and the smart selector). At each point s0 of the ray the selector
+// looks at which volumes are on the ray there:
+//   none  - jump to the next volume's first sample, however far (an empty stretch is free);
+//   one   - sample it and composite directly until it ends or another volume begins: no
+//           sample array where nothing overlaps;
+//   more  - a subspace of at most MVR_K samples, ending where the set of volumes changes:
+//           every volume writes its classified samples into the slots of a sample array,
+//           combined by the overlap mode where several meet at one slot; the array is then
+//           composited front to back.
+// The CPU backend makes the same choices; they change the work, not the picture.
+//
+// Slots of section "march":
+//   OVERLAP   defines mvrSlot/mvrSlotT, void mvrClearSlots(), void mvrSlotWrite(int j,
+//             vec3 c, float alpha, float tau) (combine a sample into slot j) and
+//             bool mvrComposeSlots(int n, inout vec4 acc) (composite slots [0, n), true when
+//             the ray reached mvrTermination): section "sequential" or "mixture".
+//   DIRECT    per volume (section "direct"): bool mvrDirect<v>(k0, k1, acc), its samples
+//             k0..k1 composited directly; true when the ray terminated.
+//   RANGE     per volume (section "range"): widen [kmin, kmax] to its samples.
+//   SELECT    per volume (section "select"): count it in `nactive` (and set `only`, lower
+//             `end` to its last sample) when it is on the ray at s0, else lower `next` to its
+//             first sample when it starts after s0.
+//   ONE       per volume (section "one"): if it is `only`, composite [s0, e] directly.
+//   RUNS      per volume (section "run"): if it is on the ray at s0, write its samples
+//             s0..s1 to the slots (it lasts at least until s1, by the choice of s1).
+
+//@section march
+//MVR::OVERLAP
+
+//MVR::DIRECT
+
+void mvrMarch(inout vec4 acc)
+{
+    const int kNone = 2147483647;
+    int kmin = kNone;
+    int kmax = -kNone;
+    //MVR::RANGE
+    int s0 = kmin;
+    while (s0 <= kmax) {
+        int nactive = 0;
+        int only = -1;
+        int next = kNone;  // first sample of the next volume to enter after s0
+        int end = kNone;   // last sample of the first active volume to leave
+        //MVR::SELECT
+        if (nactive == 0) {
+            if (next == kNone) {
+                break;
+            }
+            s0 = next;  // jump over the empty stretch
+            continue;
+        }
+        if (nactive == 1) {
+            int e = min(end, next - 1);
+            bool done = false;
+            //MVR::ONE
+            if (done) {
+                break;
+            }
+            s0 = e + 1;
+            continue;
+        }
+        int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
+        mvrClearSlots();
+        //MVR::RUNS
+        if (mvrComposeSlots(s1 - s0 + 1, acc)) {
+            break;
+        }
+        s0 = s1 + 1;
+    }
+}
+
+//@section direct
+bool mvrDirect{{V}}(int k0, int k1, inout vec4 acc)
+{
+    for (int k = k0; k <= k1; ++k) {
+        vec3 c;
+        float alpha, tau;
+        if (!mvrClassify{{V}}(k, c, alpha, tau)) {
+            continue;
+        }
+        compositeFrontToBack(acc.r, acc.g, acc.b, acc.a, c.r, c.g, c.b, alpha);
+        if (acc.a >= mvrTermination) {
+            return true;
+        }
+    }
+    return false;
+}
+
+//@section range
+if (mvrKe{{V}} >= mvrKb{{V}}) {
+    kmin = min(kmin, mvrKb{{V}});
+    kmax = max(kmax, mvrKe{{V}});
+}
+
+//@section select
+if (mvrKe{{V}} >= mvrKb{{V}} && mvrKe{{V}} >= s0) {
+    if (mvrKb{{V}} > s0) {
+        next = min(next, mvrKb{{V}});
+    } else {
+        ++nactive;
+        only = {{V}};
+        end = min(end, mvrKe{{V}});
+    }
+}
+
+//@section one
+if (only == {{V}}) {
+    done = mvrDirect{{V}}(s0, e, acc);
+}
+
+//@section run
+// volume {{V}}
+if (mvrKe{{V}} >= s0 && mvrKb{{V}} <= s0) {
+    for (int k = s0; k <= s1; ++k) {
+        vec3 c;
+        float alpha, tau;
+        if (mvrClassify{{V}}(k, c, alpha, tau)) {
+            mvrSlotWrite(k - s0, c, alpha, tau);
+        }
+    }
+}
+
+//@section sequential
+// Overlap "sequential" (the paper's first approach, VTK's behaviour): co-located samples are
+// composited onto each other in volume order. A slot holds premultiplied colour and opacity.
+vec4 mvrSlot[MVR_K];
+
+void mvrClearSlots()
+{
+    for (int j = 0; j < MVR_K; ++j) {
+        mvrSlot[j] = vec4(0.0);
+    }
+}
+
+void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
+{
+    float w = (1.0 - mvrSlot[j].a) * alpha;
+    mvrSlot[j] += vec4(w * c, w);
+}
+
+bool mvrComposeSlots(int n, inout vec4 acc)
+{
+    for (int j = 0; j < n; ++j) {
+        float a = mvrSlot[j].a;
+        if (!(a > 0.0)) {
+            continue;
+        }
+        float w = 1.0 - acc.a;
+        acc.rgb += w * mvrSlot[j].rgb;
+        acc.a += w * a;
+        if (acc.a >= mvrTermination) {
+            return true;
+        }
+    }
+    return false;
+}
+
+//@section mixture
+// Overlap "{{MODE}}": order-independent mixing of co-located samples. A slot holds
+// sum(w_v c_v) in rgb and sum(w_v) in a, with w_v = {{WEIGHT}}, and mvrSlotT the
+// transmittance prod(1 - alpha_v); the slot's sample is (sum(w c) / sum(w), 1 - prod).
+vec4 mvrSlot[MVR_K];
+float mvrSlotT[MVR_K];
+
+void mvrClearSlots()
+{
+    for (int j = 0; j < MVR_K; ++j) {
+        mvrSlot[j] = vec4(0.0);
+        mvrSlotT[j] = 1.0;
+    }
+}
+
+void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
+{
+    float w = {{WEIGHT}};
+    mvrSlot[j] += vec4(w * c, w);
+    mvrSlotT[j] *= 1.0 - alpha;
+}
+
+bool mvrComposeSlots(int n, inout vec4 acc)
+{
+    for (int j = 0; j < n; ++j) {
+        float alpha = 1.0 - mvrSlotT[j];
+        if (!(alpha > 0.0) || !(mvrSlot[j].a > 0.0)) {
+            continue;
+        }
+        float inv = 1.0 / mvrSlot[j].a;
+        compositeFrontToBack(acc.r, acc.g, acc.b, acc.a, mvrSlot[j].r * inv, mvrSlot[j].g * inv,
+                             mvrSlot[j].b * inv, alpha);
+        if (acc.a >= mvrTermination) {
+            return true;
+        }
+    }
+    return false;
+}

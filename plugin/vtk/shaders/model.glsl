@@ -1,0 +1,151 @@
+// The numerical model of DESIGN.md in GLSL, with the names and arguments of its C++ twin in
+// transfer_functions/transfer_function.h (alphaFromOpacity, compositeFrontToBack), and the
+// sampling helpers every volume block calls. Section "model" is emitted into every program.
+//
+// GLSL has no log1p or expm1, and the naive log(1 + x) loses all digits of small opacities
+// (0.999 per step is common with fine steps). The versions here use a short series near 0,
+// where the cancellation would be, and the library function elsewhere, so that no
+// algebraic rewriting by the GLSL compiler can undo them (the classic log(u) * x / (u - 1)
+// trick is exactly what a compiler may simplify away).
+
+//@section model
+// log(1 + x) for x > -1, relative error about 1e-7 for every x.
+float mvrLog1p(float x)
+{
+    if (abs(x) < 0.5) {
+        // 2 atanh(z), z = x / (2 + x): |z| <= 1/3, eight odd terms reach float precision.
+        float z = x / (2.0 + x);
+        float z2 = z * z;
+        float s = 1.0 / 15.0;
+        s = s * z2 + 1.0 / 13.0;
+        s = s * z2 + 1.0 / 11.0;
+        s = s * z2 + 1.0 / 9.0;
+        s = s * z2 + 1.0 / 7.0;
+        s = s * z2 + 1.0 / 5.0;
+        s = s * z2 + 1.0 / 3.0;
+        s = s * z2 + 1.0;
+        return 2.0 * z * s;
+    }
+    return log(1.0 + x);
+}
+
+// exp(x) - 1, relative error about 1e-7 for every x.
+float mvrExpm1(float x)
+{
+    if (abs(x) < 0.5) {
+        // Taylor series to x^10 / 10!: the remainder is below 1e-10 for |x| < 0.5.
+        float s = 1.0 / 3628800.0;
+        s = s * x + 1.0 / 362880.0;
+        s = s * x + 1.0 / 40320.0;
+        s = s * x + 1.0 / 5040.0;
+        s = s * x + 1.0 / 720.0;
+        s = s * x + 1.0 / 120.0;
+        s = s * x + 1.0 / 24.0;
+        s = s * x + 1.0 / 6.0;
+        s = s * x + 0.5;
+        s = s * x + 1.0;
+        return x * s;
+    }
+    return exp(x) - 1.0;
+}
+
+// Opacity of a step of length ds through a medium with opacity a per unit distance u:
+// 1 - (1 - a)^(ds / u). Defined for every input like the C++ function: a <= 0 or ds <= 0
+// gives 0, a >= 1 gives 1, an infinite ratio gives 1.
+float alphaFromOpacity(float a, float ds, float u)
+{
+    if (!(a > 0.0) || !(ds > 0.0)) {
+        return 0.0;
+    }
+    if (a >= 1.0) {
+        return 1.0;
+    }
+    float r = ds / u;
+    if (!(r < 1e30)) {
+        return 1.0;
+    }
+    return -mvrExpm1(r * mvrLog1p(-a));
+}
+
+// Front-to-back compositing of one sample onto the premultiplied accumulator:
+// C += (1 - A) alpha c, A += (1 - A) alpha.
+void compositeFrontToBack(inout float cr, inout float cg, inout float cb, inout float ca,
+                          float r, float g, float b, float alpha)
+{
+    float w = (1.0 - ca) * alpha;
+    cr += w * r;
+    cg += w * g;
+    cb += w * b;
+    ca += w;
+}
+
+// The interval [t0, t1] of the ray o + t d (index space, t in world units) inside the box
+// [lo, hi], clipped to [0, tmax]; false when empty. A direction component of exactly 0
+// (a ray parallel to a pair of faces) is tested explicitly: 0 * inf would give NaN.
+bool mvrSlab(vec3 o, vec3 d, vec3 lo, vec3 hi, float tmax, out float t0, out float t1)
+{
+    t0 = 0.0;
+    t1 = tmax;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] == 0.0) {
+            if (o[a] < lo[a] || o[a] > hi[a]) {
+                return false;
+            }
+            continue;
+        }
+        float inv = 1.0 / d[a];
+        float ta = (lo[a] - o[a]) * inv;
+        float tb = (hi[a] - o[a]) * inv;
+        t0 = max(t0, min(ta, tb));
+        t1 = min(t1, max(ta, tb));
+    }
+    return t1 > t0 && t1 < MVR_FAR;
+}
+
+// Length of sample k's segment [(k - 1/2) ds, (k + 1/2) ds) inside [t0, t1].
+float mvrSegment(int k, float t0, float t1)
+{
+    float a = max(t0, (float(k) - 0.5) * mvrDs);
+    float b = min(t1, (float(k) + 0.5) * mvrDs);
+    return max(0.0, b - a);
+}
+
+// Trilinear CT value at index position p (voxel centres at integers). The texture clamps to
+// its edge, which is the CPU's clamped cell lookup. Level 0 explicitly: there are no mipmaps,
+// and implicit derivatives inside the per-ray loops would be undefined and cost time.
+float mvrFetchLinear(sampler3D grid, vec3 p, vec3 invSize)
+{
+    return textureLod(grid, (p + 0.5) * invSize, 0.0).r;
+}
+
+// Nearest voxel, clamped into the grid, read without filtering.
+float mvrFetchNearest(sampler3D grid, vec3 p, vec3 size)
+{
+    return texelFetch(grid, clamp(ivec3(floor(p + 0.5)), ivec3(0), ivec3(size) - 1), 0).r;
+}
+
+// A volume's mask inside an atlas page: q is the position relative to the crop box's first
+// voxel; clamping q to the box's voxel centres [0, qmax] keeps the filter off neighbouring
+// masks in the atlas and equals the CPU's clamped lookup.
+float mvrFetchMaskLinear(sampler3D page, vec3 q, vec3 qmax, vec3 offset, vec3 invPage)
+{
+    return textureLod(page, (clamp(q, vec3(0.0), qmax) + offset + 0.5) * invPage, 0.0).r;
+}
+
+float mvrFetchMaskNearest(sampler3D page, vec3 q, vec3 qmax, vec3 offset)
+{
+    ivec3 i = clamp(ivec3(floor(q + 0.5)), ivec3(0), ivec3(qmax));
+    return texelFetch(page, i + ivec3(offset), 0).r;
+}
+
+// Entry `entry` of a table that starts at row `row0` of mvrTables. A table longer than the
+// texture is wide wraps onto further rows (MVR_TABLE_WRAP, only then: integer division per
+// sample is slow on SIMD hardware).
+vec4 mvrTableFetch(int entry, int row0)
+{
+#ifdef MVR_TABLE_WRAP
+    return texelFetch(mvrTables, ivec2(entry % mvrTableWidth, row0 + entry / mvrTableWidth), 0);
+#else
+    return texelFetch(mvrTables, ivec2(entry, row0), 0);
+#endif
+}
