@@ -19,6 +19,8 @@
 #include <vtkVolumeProperty.h>
 #include <vtkWindowToImageFilter.h>
 
+#include "plugin/base/error.h"
+#include "plugin/core/raycaster.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
 #include "plugin/vtk/vtk_scene.h"
@@ -314,4 +316,70 @@ TEST_F(GlTest, TenPorts) {
               std::string::npos);
     Image want = over_background(render_scene(s), std::array<float, 3>{0, 0, 0}.data());
     expect_8bit_close(got, want, 1.01, 0.5, "ten cubes");
+}
+
+// More distinct CT grids than texture units: GL refuses with the reason, before uploading.
+TEST_F(GlTest, TooManyGridsAreRefused) {
+    std::vector<RenderVolume> vols;
+    for (int i = 0; i < 40; ++i) {
+        auto g = std::make_shared<Grid>();
+        g->dims = {6, 6, 6};
+        g->type = ScalarType::Int16;
+        g->set_geometry({i * 7.0, 0, 0}, {1, 1, 1}, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+        g->allocate();
+        RenderVolume r;
+        r.name = "grid" + std::to_string(i);
+        r.grid = g;
+        r.crop = IndexBox::whole(*g);
+        r.tf.opacity = {{0, 0.3}};
+        vols.push_back(r);
+    }
+    RenderSettings st;
+    st.width = st.height = 16;
+    gl::GlRenderer r;
+    try {
+        r.render_image(context(), vols, scene_camera(CameraDesc{}, vols), st);
+        ADD_FAILURE() << "40 grids should not fit the texture units";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("texture units"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(r.counters().grid_uploads, 0);
+}
+
+// A grid GL cannot hold (wider than the 3D texture limit): Auto renders on the CPU after one
+// warning; GL alone draws nothing and logs why.
+TEST_F(GlTest, AutoFallsBackToTheCpu) {
+    auto g = std::make_shared<Grid>();
+    g->dims = {4100, 3, 3};  // llvmpipe: 3D textures up to 2048
+    g->type = ScalarType::Int16;
+    g->set_geometry({-20.5, -1, -1}, {0.01, 1, 1}, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+    g->allocate();
+    for (size_t v = 0; v < g->voxel_count(); ++v) g->set_stored(v, 100);
+    RenderVolume rv;
+    rv.name = "long";
+    rv.grid = g;
+    rv.crop = IndexBox::whole(*g);
+    rv.tf.color = {{0, 1, 0.5, 0.2}, {200, 1, 0.5, 0.2}};
+    rv.tf.opacity = {{0, 0.3}, {200, 0.3}};
+    Scene s;
+    s.plan.volumes = {rv};
+    s.plan.settings.width = s.plan.settings.height = 48;
+    s.plan.settings.sample_distance = 0.25;
+    s.camera = scene_camera(CameraDesc{}, s.plan.volumes);
+    VtkScene v(s, vtkMvrSubspaceMapper::Auto);
+    Image got = grab(v.win);
+    EXPECT_EQ(v.mapper->GetLastBackend(), vtkMvrSubspaceMapper::CPU);
+    EXPECT_EQ(log->warnings, 1) << "one warning for the fallback";
+    EXPECT_NE(log->last_warning.find("3D texture size"), std::string::npos) << log->last_warning;
+    grab(v.win);
+    EXPECT_EQ(log->warnings, 1) << "only once";
+    Image cpu = render_cpu(s.plan.volumes, s.camera, s.plan.settings);
+    EXPECT_GT(coverage(cpu), 0.02);
+    EXPECT_LE(image_error(got, over_background(cpu, std::array<float, 3>{0, 0, 0}.data())).max_abs,
+              1.01 / 255);
+    v.mapper->SetBackendToGL();
+    grab(v.win);
+    EXPECT_GE(log->errors, 1) << "GL alone reports why it drew nothing";
+    log->warnings = 0;  // the expected ones
+    log->errors = 0;
 }

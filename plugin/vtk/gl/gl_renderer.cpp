@@ -470,6 +470,24 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
     m.have_plan = false;
     if (vols.empty()) return;
 
+    // Every distinct grid, the mask pages, the tables and the depth take a texture unit each:
+    // refuse before uploading anything when the grids alone are too many.
+    GLint units = 16;
+    glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
+    auto check_units = [&](size_t grids, size_t pages) {
+        if (static_cast<GLint>(grids + pages + 2) > units)
+            fail("GL backend: the scene needs " + std::to_string(grids + pages + 2) +
+                 " texture units, this GL has " + std::to_string(units) +
+                 " (distinct CT grids each take one)");
+    };
+    {
+        std::vector<const Grid*> distinct;
+        for (const RenderVolume* v : vols)
+            if (std::find(distinct.begin(), distinct.end(), v->grid.get()) == distinct.end())
+                distinct.push_back(v->grid.get());
+        check_units(distinct.size(), 0);
+    }
+
     // Grids: one texture per distinct Grid, uploaded once; the rest of the cache is dropped.
     for (auto& kv : m.grids) kv.second.used = false;
     m.grid_order.clear();
@@ -484,7 +502,12 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         Impl::GridTex& gt = m.grids[g];
         if (!gt.tex) {
             gt.grid = v->grid;
-            m.upload_grid(gt);
+            try {
+                m.upload_grid(gt);
+            } catch (...) {
+                m.grids.erase(g);  // no half-made entry stays behind
+                throw;
+            }
         }
         gt.used = true;
     }
@@ -493,22 +516,15 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
             ++it;
             continue;
         }
-        it->second.tex->ReleaseGraphicsResources(win);
+        if (it->second.tex) it->second.tex->ReleaseGraphicsResources(win);
         it = m.grids.erase(it);
     }
-    GLint units = 16;
-    glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
-
     m.update_masks(vols);
     m.update_tables(vols, st);
     plan.mask_pages = static_cast<int>(m.pages.size());
     plan.table_wrap = false;
     for (const Table& t : m.tables) plan.table_wrap |= t.n > m.table_width;
-    if (static_cast<int>(plan.grids.size()) + plan.mask_pages + 2 > units)
-        fail("GL backend: the scene needs " +
-             std::to_string(plan.grids.size() + plan.mask_pages + 2) +
-             " texture units, this GL has " + std::to_string(units) +
-             " (distinct CT grids each take one)");
+    check_units(plan.grids.size(), m.pages.size());
     plan.subspace_length = st.subspace_length;
     plan.overlap = st.overlap;
 
