@@ -23,8 +23,9 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
     o.reference_refine = 2;
     std::ostringstream log;
     BenchReport r = run_bench(o, log);
-    // 2 counts x 3 gaps x (mvr-cpu, vtk-multivolume, vtk-separate) + 2 K values x mvr-cpu.
-    ASSERT_EQ(r.rows.size(), 2u * 3u * 3u + 2u);
+    // 2 counts x 3 gaps x (mvr-cpu, mvr-gl, vtk-multivolume, vtk-separate)
+    // + 2 K values x (mvr-cpu, mvr-gl).
+    ASSERT_EQ(r.rows.size(), 2u * 3u * 4u + 2u * 2u);
     for (const auto& row : r.rows) {
         SCOPED_TRACE(row.backend + " gap " + std::to_string(row.gap));
         EXPECT_GT(row.fps, 0);
@@ -39,6 +40,7 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
             EXPECT_GT(row.samples_per_pixel, 0);
         }
         if (row.backend == "vtk-multivolume") EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
+        if (row.backend == "mvr-gl") EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
     }
     std::string dir = tu::temp_dir("bench");
     write_bench_csv(r, dir + "/bench.csv");

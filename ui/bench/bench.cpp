@@ -25,6 +25,7 @@
 #include <thread>
 
 #include "plugin/base/error.h"
+#include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
 #include "plugin/vtk/vtk_scene.h"
 #include "ui/bench/plot.h"
@@ -236,6 +237,29 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             r.floor_ms = samples / o.frames / rep.kernel_throughput * 1e3;
             rep.rows.push_back(r);
         }
+        if (o.vtk) {  // mvr's GL backend: the mapper in a VTK window, like VTK's own
+            BenchRow r = row("mvr-gl");
+            VtkRig rig(o.width, o.height);
+            auto m = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+            m->SetBackendToGL();
+            m->SetSampleDistance(static_cast<float>(st.sample_distance));
+            m->SetSubspaceLength(st.subspace_length);
+            m->SetOverlapMode(static_cast<int>(st.overlap));
+            m->SetTerminationOpacity(st.termination);
+            auto parts = vtkconv::make_vtk_volumes(cs.volumes, m);
+            rig.ren->AddVolume(parts.multi);
+            rig.frame(base);  // warm-up: program build, uploads
+            r.error = image_error(rig.grab(), ref);
+            std::vector<double> ms;
+            for (int f = 0; f < o.frames; ++f) {
+                auto t0 = Clock::now();
+                rig.frame(frame_camera(base, f));
+                ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+            }
+            r.median_ms = median(ms);
+            r.fps = 1e3 / r.median_ms;
+            rep.rows.push_back(r);
+        }
         if (o.vtk && cf.experiment == "distance") {
             for (int separate = 0; separate < 2; ++separate) {
                 BenchRow r = row(separate ? "vtk-separate" : "vtk-multivolume");
@@ -280,7 +304,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
                 rep.rows.push_back(r);
             }
         }
-        for (auto it = rep.rows.end() - (o.vtk && cf.experiment == "distance" ? 3 : 1); it != rep.rows.end(); ++it) {
+        for (auto it = rep.rows.end() - (o.vtk ? (cf.experiment == "distance" ? 4 : 2) : 1); it != rep.rows.end(); ++it) {
             std::snprintf(buf, sizeof buf,
                           "%-9s %d cubes gap %5.2f K %3d  %-16s %9.2f ms %8.2f fps  spp %7.2f  rmse %.4f max %.3f%s\n",
                           it->experiment.c_str(), it->count, it->gap, it->k, it->backend.c_str(), it->median_ms,
@@ -299,7 +323,7 @@ std::string BenchReport::table() const {
     std::snprintf(buf, sizeof buf, "mvr-cpu kernel throughput (long rays): %.1f M samples/s\n\n",
                   kernel_throughput / 1e6);
     out << buf;
-    out << "cubes gap  | mvr-cpu fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  frame/floor  taken/needed\n";
+    out << "cubes gap  | mvr-cpu fps  rmse   | mvr-gl fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  gl/multi  gl/sep  cpu frame/floor  taken/needed\n";
     std::map<std::pair<int, double>, std::map<std::string, const BenchRow*>> by;
     for (const auto& r : rows)
         if (r.experiment == "distance") by[{r.count, r.gap}][r.backend] = &r;
@@ -310,15 +334,18 @@ std::string BenchReport::table() const {
             auto it = m.find(b);
             return it == m.end() ? nullptr : it->second;
         };
-        const BenchRow *c = get("mvr-cpu"), *vm = get("vtk-multivolume"), *vs = get("vtk-separate");
+        const BenchRow *c = get("mvr-cpu"), *vm = get("vtk-multivolume"), *vs = get("vtk-separate"),
+                       *gl = get("mvr-gl");
         if (!c) continue;
         double rm = vm ? c->fps / vm->fps : NAN, rs = vs ? c->fps / vs->fps : NAN;
+        double gm = gl && vm ? gl->fps / vm->fps : NAN, gs = gl && vs ? gl->fps / vs->fps : NAN;
         double fl = c->floor_ms > 0 ? c->median_ms / c->floor_ms : NAN;
         std::snprintf(buf, sizeof buf,
-                      "%d   %5.2f  | %9.1f  %.4f  | %9.2f  %.4f  | %9.1f  %.4f%s | %8.1fx %7.2fx %8.2fx %10.2fx\n",
-                      key.first, key.second, c->fps, c->error.rmse, vm ? vm->fps : NAN,
+                      "%d   %5.2f  | %9.1f  %.4f  | %8.1f  %.4f  | %9.2f  %.4f  | %9.1f  %.4f%s | %8.1fx %7.2fx %7.1fx %6.2fx %11.2fx %10.2fx\n",
+                      key.first, key.second, c->fps, c->error.rmse, gl ? gl->fps : NAN,
+                      gl ? gl->error.rmse : NAN, vm ? vm->fps : NAN,
                       vm ? vm->error.rmse : NAN, vs ? vs->fps : NAN, vs ? vs->error.rmse : NAN,
-                      vs && !vs->correct ? "*" : " ", rm, rs, fl, c->overshoot);
+                      vs && !vs->correct ? "*" : " ", rm, rs, gm, gs, fl, c->overshoot);
         out << buf;
         // Targets (issue 5): 50x multi at 50% overlap, 100x touching and at every gap;
         // 2x separate volumes where they are correct; within 3x of the floor.
@@ -340,6 +367,18 @@ std::string BenchReport::table() const {
             std::snprintf(w, sizeof w, "%d cubes gap %.2f: frame %.2fx the floor > 3x", key.first, key.second, fl);
             miss(w);
         }
+        // GL (issue 5): 10x multi at 50% overlap, 20x touching, 50x at gaps >= 2; 0.8x separate.
+        if (gl && vm) {
+            double gneed = key.second < 0 ? 10 : key.second < 2 ? 20 : 50;
+            if (gm < gneed) {
+                std::snprintf(w, sizeof w, "%d cubes gap %.2f: gl/vtk-multi %.1fx < %.0fx (%.0f%% short)", key.first, key.second, gm, gneed, 100 * (1 - gm / gneed));
+                miss(w);
+            }
+        }
+        if (gl && vs && vs->correct && gs < 0.8) {
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: gl/vtk-separate %.2fx < 0.8x", key.first, key.second, gs);
+            miss(w);
+        }
         if (c->overshoot > 1.1) {
             std::snprintf(w, sizeof w, "%d cubes gap %.2f: %.2fx the samples needed > 1.1x", key.first, key.second, c->overshoot);
             miss(w);
@@ -349,11 +388,11 @@ std::string BenchReport::table() const {
     out << "\nK sweep (2 cubes, touching):\n";
     for (const auto& r : rows)
         if (r.experiment == "k-sweep") {
-            std::snprintf(buf, sizeof buf, "  K %3d: %8.1f fps, %.2f samples/pixel, rmse %.4f\n", r.k, r.fps,
-                          r.samples_per_pixel, r.error.rmse);
+            std::snprintf(buf, sizeof buf, "  K %3d  %-8s %8.1f fps, %.2f samples/pixel, rmse %.4f\n", r.k,
+                          r.backend.c_str(), r.fps, r.samples_per_pixel, r.error.rmse);
             out << buf;
         }
-    out << "\n" << (misses ? "targets NOT met (" + std::to_string(misses) + "):\n" + missed : std::string("all CPU targets met\n"));
+    out << "\n" << (misses ? "targets NOT met (" + std::to_string(misses) + "):\n" + missed : std::string("all targets met\n"));
     return out.str();
 }
 
