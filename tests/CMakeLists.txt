@@ -12,7 +12,7 @@ foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom mvr_scene
 endforeach()
 
 # One test executable per area: tests/<area>/*_test.cpp.
-set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl)
+set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl stability)
 foreach(area ${MVR_TEST_AREAS})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
   if(NOT srcs)

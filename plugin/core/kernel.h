@@ -2,6 +2,7 @@
 // each volume, one run of samples of one volume, and the sample array of a subspace.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -79,13 +80,15 @@ struct Run {
 
 // Sample array of one subspace, structure of arrays. Sequential mode keeps premultiplied
 // colour in r,g,b and opacity in w. Weighted/extinction keep sum(w_v c_v) in r,g,b, sum(w_v)
-// in w and prod(1 - alpha_v) in t, with w_v = alpha_v (weighted) or tau_v (extinction).
+// in w and the optical depth sum(tau_v) in t (1 - prod(1 - alpha_v) = 1 - exp(-sum tau_v)),
+// with w_v = alpha_v (weighted) or tau_v (extinction). Optical depths, not products of
+// (1 - alpha), because 1 - alpha rounds badly in float for the faint samples of long rays.
 // Padded so that vector code may load and store whole vectors past the used slots.
 struct Slots {
     static constexpr int kPad = 64;
     std::vector<float> r, g, b, w, t;
     explicit Slots(int K)
-        : r(K + kPad, 0.f), g(K + kPad, 0.f), b(K + kPad, 0.f), w(K + kPad, 0.f), t(K + kPad, 1.f) {}
+        : r(K + kPad, 0.f), g(K + kPad, 0.f), b(K + kPad, 0.f), w(K + kPad, 0.f), t(K + kPad, 0.f) {}
     void reset(int n);
 };
 
@@ -95,16 +98,23 @@ void sample_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
 void sample_run_scalar(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);
 // The vector path (kernel_simd.cpp), dispatched at run time to the best instruction set.
 void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);
-// Composites slots [0, n) front to back onto the premultiplied accumulator and resets them;
-// returns the slot at which the opacity reached `term`, or -1. Vector normalisation of the
-// slots, then a short serial loop (compositing is a scan).
-int composite(Slots& s, int n, float acc[4], float term, OverlapMode mode);
-int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode);
-int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode);
+// The state of a ray: premultiplied colour and the optical depth in front (in double, so that
+// 1e5 faint steps do not drift); its opacity is 1 - exp(-tau).
+struct RayAcc {
+    float r = 0, g = 0, b = 0;
+    double tau = 0;
+    double tau_stop = INFINITY;  // -ln(1 - termination): the ray stops at this depth
+};
+
+// Composites slots [0, n) front to back onto the ray and resets them; returns the slot at
+// which the ray's optical depth reached tau_stop, or -1.
+int composite(Slots& s, int n, RayAcc& acc, OverlapMode mode);
+int composite_scalar(Slots& s, int n, RayAcc& acc, OverlapMode mode);
+int composite_simd(Slots& s, int n, RayAcc& acc, OverlapMode mode);
 // The smart selector's single-volume path (vector only, v.simd): classifies and composites
 // the run's samples directly onto acc, stopping where the opacity reaches `term`. Returns the
 // sample (relative to the run) where the ray terminated, or -1; adds the samples taken.
-int sample_direct_simd(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken);
+int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken);
 // Which instruction set the vector path runs on this machine ("AVX3", "AVX2", "SSE4", ...).
 const char* simd_target();
 // Forces the scalar path everywhere (tests and the bench compare the two).

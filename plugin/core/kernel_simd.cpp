@@ -90,6 +90,30 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     fetch_pair<kType>(base, total, o10, l10, h10);
     fetch_pair<kType>(base, total, o01, l01, h01);
     fetch_pair<kType>(base, total, o11, l11, h11);
+    if constexpr (kType == ScalarType::Float32) {
+        // NaN voxels are no data: the sample interpolates the valid corners of its cell with
+        // renormalised weights, and is NaN (skipped) only when all eight are NaN.
+        const DF df;
+        const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
+        const VF gx = hn::Sub(one, fx), gy = hn::Sub(one, fy), gz = hn::Sub(one, fz);
+        VF sum = zero, wsum = zero;
+        auto add = [&](VF v, VF w) {
+            auto ok = hn::Not(hn::IsNaN(v));
+            w = hn::IfThenElseZero(ok, w);
+            sum = hn::MulAdd(w, hn::IfThenElseZero(ok, v), sum);
+            wsum = hn::Add(wsum, w);
+        };
+        add(l00, hn::Mul(hn::Mul(gx, gy), gz));
+        add(h00, hn::Mul(hn::Mul(fx, gy), gz));
+        add(l10, hn::Mul(hn::Mul(gx, fy), gz));
+        add(h10, hn::Mul(hn::Mul(fx, fy), gz));
+        add(l01, hn::Mul(hn::Mul(gx, gy), fz));
+        add(h01, hn::Mul(hn::Mul(fx, gy), fz));
+        add(l11, hn::Mul(hn::Mul(gx, fy), fz));
+        add(h11, hn::Mul(hn::Mul(fx, fy), fz));
+        auto any = hn::Gt(wsum, zero);
+        return hn::IfThenElse(any, hn::Div(sum, hn::IfThenElse(any, wsum, one)), hn::Set(df, NAN));
+    }
     VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
     VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
     VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
@@ -214,7 +238,7 @@ HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, Overlap
     const VF one = c.one, zero = c.zero;
     for (int i = 0; i < run.n; i += N) {
         VF cr, cg, cb, alpha, tau;
-        if (!classify<kType, kMask>(v, run, c, i, std::min(N, run.n - i), mode == OverlapMode::Extinction,
+        if (!classify<kType, kMask>(v, run, c, i, std::min(N, run.n - i), mode != OverlapMode::Sequential,
                                     cr, cg, cb, alpha, tau))
             continue;
         float* sr = s.r.data() + run.slot0 + i;
@@ -235,14 +259,14 @@ HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, Overlap
             hn::StoreU(hn::MulAdd(w, cg, hn::LoadU(df, sg)), df, sg);
             hn::StoreU(hn::MulAdd(w, cb, hn::LoadU(df, sb)), df, sb);
             hn::StoreU(hn::Add(w, hn::LoadU(df, sw)), df, sw);
-            hn::StoreU(hn::Mul(hn::Sub(one, alpha), hn::LoadU(df, st)), df, st);
+            hn::StoreU(hn::Add(hn::IfThenElseZero(hn::Gt(alpha, zero), tau), hn::LoadU(df, st)), df, st);
         }
     }
 }
 
-// Inclusive prefix product of the lanes of v (lane j: v_0 * ... * v_j), in log2(N) steps of
-// "shift up by k lanes, filling with 1, and multiply".
-HWY_INLINE VF prefix_product(VF v) {
+// Inclusive prefix sum of the lanes of v (lane j: v_0 + ... + v_j), in log2(N) steps of
+// "shift up by k lanes, filling with 0, and add".
+HWY_INLINE VF prefix_sum(VF v) {
     const DF df;
     const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
@@ -251,34 +275,40 @@ HWY_INLINE VF prefix_product(VF v) {
         VI from = hn::Max(hn::Sub(lane, hn::Set(di, k)), hn::Zero(di));
         VF shifted = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
         auto keep = hn::RebindMask(df, hn::Lt(lane, hn::Set(di, k)));
-        v = hn::Mul(v, hn::IfThenElse(keep, hn::Set(df, 1.0f), shifted));
+        v = hn::Add(v, hn::IfThenElseZero(hn::Not(keep), shifted));
     }
     return v;
 }
 
-// Composites one vector of samples (transmittance factors t, premultiplied colours p) onto
-// (r, g, b, T); lanes at and beyond `lanes` must have t = 1, p = 0. Returns the lane at which
-// the opacity reached the threshold, or -1.
-HWY_INLINE int scan_composite(VF t, VF pr, VF pg, VF pb, float t_stop, float& r, float& g,
-                              float& b, float& T) {
+// Composites one vector of samples -- optical depths tau and premultiplied colours p -- onto
+// the ray, front to back. Lanes at and beyond `lanes` must have tau = 0 and p = 0. Compositing
+// is a scan: the transmittance in front of lane j is exp(-(tau_ray + tau_0 + ... + tau_{j-1}));
+// the prefix sums are short (one vector) in float, the ray's depth is kept in double. Returns
+// the lane at which the depth reached tau_stop, or -1.
+HWY_INLINE int scan_composite(VF tau, VF pr, VF pg, VF pb, RayAcc& acc) {
     const DF df;
     const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
-    VF incl = hn::Mul(hn::Set(df, T), prefix_product(t));
+    const VF incl = prefix_sum(tau);
+    // exp(-incl) relative to the ray's transmittance so far; then shifted by one lane.
+    const float T0 = static_cast<float>(std::exp(-acc.tau));
+    const VF e_incl = hn::Exp(df, hn::Neg(incl));
     VI from = hn::Max(hn::Sub(hn::Iota(di, 0), hn::Set(di, 1)), hn::Zero(di));
-    VF excl = hn::TableLookupLanes(incl, hn::IndicesFromVec(df, from));
-    excl = hn::IfThenElse(hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Zero(di))), hn::Set(df, T), excl);
-    auto stop = hn::Le(incl, hn::Set(df, t_stop));
+    VF e_excl = hn::TableLookupLanes(e_incl, hn::IndicesFromVec(df, from));
+    e_excl = hn::IfThenElse(hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Zero(di))), hn::Set(df, 1.0f), e_excl);
+    VF excl = hn::Mul(hn::Set(df, T0), e_excl);
+    const double room = acc.tau_stop - acc.tau;
+    auto stop = hn::Ge(incl, hn::Set(df, room < 3e38 ? static_cast<float>(room) : INFINITY));
     int last = N - 1, done = -1;
     if (!hn::AllFalse(df, stop)) {
         last = static_cast<int>(hn::FindFirstTrue(df, stop));
         done = last;
         excl = hn::IfThenElseZero(hn::RebindMask(df, hn::Lt(hn::Iota(di, 0), hn::Set(di, last + 1))), excl);
     }
-    r += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pr)));
-    g += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pg)));
-    b += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pb)));
-    T = hn::ExtractLane(incl, static_cast<size_t>(last));
+    acc.r += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pr)));
+    acc.g += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pg)));
+    acc.b += hn::GetLane(hn::SumOfLanes(df, hn::Mul(excl, pb)));
+    acc.tau += static_cast<double>(hn::ExtractLane(incl, static_cast<size_t>(last)));
     return done;
 }
 
@@ -287,41 +317,32 @@ HWY_INLINE int scan_composite(VF t, VF pr, VF pg, VF pb, float t_stop, float& r,
 // ray stops at the sample where it terminates. Chunks are sized by the expected remaining
 // samples, so little is sampled past termination.
 template <ScalarType kType, bool kMask>
-HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
+HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
     const RunConsts c(v, run);
-    float T = 1.0f - acc[3];
-    float r = acc[0], g = acc[1], b = acc[2];
-    const float t_stop = 1.0f - term;
     // Whole vectors from the start: a gather costs the same for 8 lanes as for 16, so shorter
     // first chunks would take fewer samples past termination but run slower.
     int lanes = N;
-    int done = -1;
     int i = 0;
     while (i < run.n) {
         const int m = std::min(lanes, run.n - i);
         *taken += m;
         VF cr, cg, cb, alpha, tau;
-        if (classify<kType, kMask>(v, run, c, i, m, false, cr, cg, cb, alpha, tau)) {
-            const float T0 = T;
-            int d = scan_composite(hn::Sub(c.one, alpha), hn::Mul(alpha, cr), hn::Mul(alpha, cg),
-                                   hn::Mul(alpha, cb), t_stop, r, g, b, T);
-            if (d >= 0) {
-                done = i + d;
-                break;
-            }
+        if (classify<kType, kMask>(v, run, c, i, m, true, cr, cg, cb, alpha, tau)) {
+            const double tau0 = acc.tau;
+            tau = hn::IfThenElseZero(hn::Gt(alpha, c.zero), tau);
+            int d = scan_composite(tau, hn::Mul(alpha, cr), hn::Mul(alpha, cg), hn::Mul(alpha, cb), acc);
+            if (d >= 0) return i + d;
             // Expected samples to termination from the optical depth per sample so far.
-            if (T < T0 && T > 0 && term < 1.0f) {
-                double rate = std::log(T0 / T) / m;
-                double need = std::log(T / t_stop) / rate;
+            if (acc.tau > tau0 && std::isfinite(acc.tau_stop)) {
+                double need = (acc.tau_stop - acc.tau) / ((acc.tau - tau0) / m);
                 lanes = static_cast<int>(std::clamp(std::ceil(need) + 1.0, 1.0, double(N)));
             }
         }
         i += m;
     }
-    acc[0] = r, acc[1] = g, acc[2] = b, acc[3] = 1.0f - T;
-    return done;
+    return -1;
 }
 
 void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
@@ -344,68 +365,63 @@ void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode)
     }
 }
 
-int Composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+int Composite(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
     const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
-    // Compositing front to back is a scan: with transmittance T before the subspace and
-    // t_j = 1 - alpha_j, slot j adds T * prod_{i<j} t_i * (premultiplied colour of j), and the
-    // opacity after slot j is 1 - T * prod_{i<=j} t_i.
-    float T = 1.0f - acc[3];
-    float r = acc[0], g = acc[1], b = acc[2];
     int done = -1;
     for (int j = 0; j < n && done < 0; j += N) {
         const auto active = hn::FirstN(df, static_cast<size_t>(n - j));
-        VF t, pr, pg, pb;
+        VF tau, pr, pg, pb;
         if (mode == OverlapMode::Sequential) {
-            t = hn::Sub(one, hn::LoadU(df, s.w.data() + j));
+            VF a = hn::Min(hn::LoadU(df, s.w.data() + j), hn::Set(df, 0.99999994f));
+            tau = hn::Neg(hn::Log1p(df, hn::Neg(hn::Max(a, zero))));
             pr = hn::LoadU(df, s.r.data() + j);
             pg = hn::LoadU(df, s.g.data() + j);
             pb = hn::LoadU(df, s.b.data() + j);
         } else {
-            t = hn::LoadU(df, s.t.data() + j);
-            VF alpha = hn::Sub(one, t);
+            tau = hn::LoadU(df, s.t.data() + j);
             VF w = hn::LoadU(df, s.w.data() + j);
-            auto ok = hn::And(hn::Gt(alpha, zero), hn::Gt(w, zero));
+            auto ok = hn::And(hn::Gt(tau, zero), hn::Gt(w, zero));
+            VF alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
             VF k = hn::IfThenElseZero(ok, hn::Div(alpha, hn::IfThenElse(ok, w, one)));
             pr = hn::Mul(hn::LoadU(df, s.r.data() + j), k);
             pg = hn::Mul(hn::LoadU(df, s.g.data() + j), k);
             pb = hn::Mul(hn::LoadU(df, s.b.data() + j), k);
-            t = hn::IfThenElse(ok, t, one);
+            tau = hn::IfThenElseZero(ok, tau);
         }
-        t = hn::IfThenElse(active, hn::Min(hn::Max(t, zero), one), one);
+        tau = hn::IfThenElseZero(active, hn::Max(tau, zero));
         pr = hn::IfThenElseZero(active, pr);
         pg = hn::IfThenElseZero(active, pg);
         pb = hn::IfThenElseZero(active, pb);
-        int d = scan_composite(t, pr, pg, pb, 1.0f - term, r, g, b, T);
+        int d = scan_composite(tau, pr, pg, pb, acc);
         if (d >= 0) done = j + d;
     }
-    acc[0] = r, acc[1] = g, acc[2] = b, acc[3] = 1.0f - T;
     for (int j = 0; j < n; j += N) {
         hn::StoreU(zero, df, s.r.data() + j);
         hn::StoreU(zero, df, s.g.data() + j);
         hn::StoreU(zero, df, s.b.data() + j);
         hn::StoreU(zero, df, s.w.data() + j);
-        hn::StoreU(one, df, s.t.data() + j);
+        hn::StoreU(zero, df, s.t.data() + j);
     }
     return done;
 }
 
-int SampleDirect(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
+int SampleDirect(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
     const bool mask = v.mask != nullptr;
     switch (v.type) {
         case ScalarType::Int16:
-            return mask ? direct_impl<ScalarType::Int16, true>(v, run, acc, term, taken)
-                        : direct_impl<ScalarType::Int16, false>(v, run, acc, term, taken);
+            return mask ? direct_impl<ScalarType::Int16, true>(v, run, acc, taken)
+                        : direct_impl<ScalarType::Int16, false>(v, run, acc, taken);
         case ScalarType::UInt16:
-            return mask ? direct_impl<ScalarType::UInt16, true>(v, run, acc, term, taken)
-                        : direct_impl<ScalarType::UInt16, false>(v, run, acc, term, taken);
+            return mask ? direct_impl<ScalarType::UInt16, true>(v, run, acc, taken)
+                        : direct_impl<ScalarType::UInt16, false>(v, run, acc, taken);
         case ScalarType::UInt8:
-            return mask ? direct_impl<ScalarType::UInt8, true>(v, run, acc, term, taken)
-                        : direct_impl<ScalarType::UInt8, false>(v, run, acc, term, taken);
+            return mask ? direct_impl<ScalarType::UInt8, true>(v, run, acc, taken)
+                        : direct_impl<ScalarType::UInt8, false>(v, run, acc, taken);
         case ScalarType::Float32:
-            return mask ? direct_impl<ScalarType::Float32, true>(v, run, acc, term, taken)
-                        : direct_impl<ScalarType::Float32, false>(v, run, acc, term, taken);
+            return mask ? direct_impl<ScalarType::Float32, true>(v, run, acc, taken)
+                        : direct_impl<ScalarType::Float32, false>(v, run, acc, taken);
         default:
             return -1;
     }
@@ -424,12 +440,12 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(Composite);
 HWY_EXPORT(SampleDirect);
 
-int sample_direct_simd(const VolumeSetup& v, const Run& run, float acc[4], float term, int* taken) {
-    return HWY_DYNAMIC_DISPATCH(SampleDirect)(v, run, acc, term, taken);
+int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
+    return HWY_DYNAMIC_DISPATCH(SampleDirect)(v, run, acc, taken);
 }
 
-int composite_simd(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
-    return HWY_DYNAMIC_DISPATCH(Composite)(s, n, acc, term, mode);
+int composite_simd(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
+    return HWY_DYNAMIC_DISPATCH(Composite)(s, n, acc, mode);
 }
 
 void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {

@@ -85,7 +85,7 @@ void Slots::reset(int n) {
     std::fill_n(g.begin(), n, 0.f);
     std::fill_n(b.begin(), n, 0.f);
     std::fill_n(w.begin(), n, 0.f);
-    std::fill_n(t.begin(), n, 1.f);
+    std::fill_n(t.begin(), n, 0.f);
 }
 
 namespace {
@@ -126,6 +126,18 @@ inline float trilinear(const T* d, int64_t sy, int64_t sz, const int dims[3], fl
     cell(y, dims[1], j0, j1, fy);
     cell(z, dims[2], k0, k1, fz);
     auto at = [&](int i, int j, int k) { return static_cast<float>(d[k * sz + j * sy + i]); };
+    if constexpr (!std::numeric_limits<T>::is_integer) {
+        // NaN voxels are no data: interpolate the valid corners with renormalised weights.
+        float sum = 0, wsum = 0;
+        for (int c = 0; c < 8; ++c) {
+            float w = (c & 1 ? fx : 1 - fx) * (c & 2 ? fy : 1 - fy) * (c & 4 ? fz : 1 - fz);
+            float v = at(c & 1 ? i1 : i0, c & 2 ? j1 : j0, c & 4 ? k1 : k0);
+            if (v != v) continue;
+            sum += w * v;
+            wsum += w;
+        }
+        return wsum > 0 ? sum / wsum : NAN;
+    }
     float c00 = at(i0, j0, k0) + fx * (at(i1, j0, k0) - at(i0, j0, k0));
     float c10 = at(i0, j1, k0) + fx * (at(i1, j1, k0) - at(i0, j1, k0));
     float c01 = at(i0, j0, k1) + fx * (at(i1, j0, k1) - at(i0, j0, k1));
@@ -208,7 +220,7 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
             s.g[j] += w * cg;
             s.b[j] += w * cb;
             s.w[j] += w;
-            s.t[j] *= 1.0f - alpha;
+            s.t[j] += tau;
         }
     }
 }
@@ -236,25 +248,29 @@ void sample_run_scalar(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode
     }
 }
 
-int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
+int composite_scalar(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
     int done = -1;
     for (int j = 0; j < n; ++j) {
+        double tau;
+        float pr, pg, pb;
         if (mode == OverlapMode::Sequential) {
             float a = s.w[j];
             if (!(a > 0.0f)) continue;
-            float w = 1.0f - acc[3];
-            acc[0] += w * s.r[j];
-            acc[1] += w * s.g[j];
-            acc[2] += w * s.b[j];
-            acc[3] += w * a;
+            tau = a >= 1.0f ? kTauMax : -std::log1p(-static_cast<double>(a));
+            pr = s.r[j], pg = s.g[j], pb = s.b[j];
         } else {
-            float alpha = 1.0f - s.t[j];
-            if (!(alpha > 0.0f) || !(s.w[j] > 0.0f)) continue;
-            float inv = 1.0f / s.w[j];
-            compositeFrontToBack(acc[0], acc[1], acc[2], acc[3], s.r[j] * inv, s.g[j] * inv,
-                                 s.b[j] * inv, alpha);
+            tau = s.t[j];
+            if (!(tau > 0.0) || !(s.w[j] > 0.0f)) continue;
+            float alpha = static_cast<float>(-std::expm1(-tau));
+            float k = alpha / s.w[j];
+            pr = s.r[j] * k, pg = s.g[j] * k, pb = s.b[j] * k;
         }
-        if (acc[3] >= term) {
+        float T = static_cast<float>(std::exp(-acc.tau));
+        acc.r += T * pr;
+        acc.g += T * pg;
+        acc.b += T * pb;
+        acc.tau += tau;
+        if (acc.tau >= acc.tau_stop) {
             done = j;
             break;
         }
@@ -263,8 +279,8 @@ int composite_scalar(Slots& s, int n, float acc[4], float term, OverlapMode mode
     return done;
 }
 
-int composite(Slots& s, int n, float acc[4], float term, OverlapMode mode) {
-    return g_simd ? composite_simd(s, n, acc, term, mode) : composite_scalar(s, n, acc, term, mode);
+int composite(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
+    return g_simd ? composite_simd(s, n, acc, mode) : composite_scalar(s, n, acc, mode);
 }
 
 void sample_run(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
@@ -279,6 +295,7 @@ void sample_run(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
 namespace {
 
 using kernel::kBrick;
+using kernel::RayAcc;
 using kernel::kTauMax;
 using kernel::Lut;
 using kernel::Run;
@@ -611,6 +628,8 @@ struct Tracer {
         ++stats.rays;
         const int K = st.subspace_length;
         const float term = static_cast<float>(st.termination);
+        kernel::RayAcc acc;
+        acc.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
         int64_t s0 = kmin;
         int64_t k_stop = kmax;  // last sample composited
         double tau_rate = 0;    // optical depth per sample seen so far (termination estimate)
@@ -647,7 +666,7 @@ struct Tracer {
                 int64_t e = std::min(a.b1, next - 1);
                 Run r = make_run(a, s0, e, 0);
                 int taken = 0;
-                int done = kernel::sample_direct_simd(*a.v, r, out, term, &taken);
+                int done = kernel::sample_direct_simd(*a.v, r, acc, &taken);
                 stats.samples += static_cast<uint64_t>(taken);
                 ++stats.subspaces;
                 ++stats.single_volume_subspaces;
@@ -659,8 +678,8 @@ struct Tracer {
                 s0 = e + 1;
                 continue;
             }
-            if (tau_rate > 0 && out[3] > 0 && term < 1.0f) {
-                double need = std::log((1.0 - term) / std::max(1e-30, 1.0 - out[3])) / -tau_rate;
+            if (tau_rate > 0 && acc.tau > 0 && term < 1.0f) {
+                double need = (acc.tau_stop - acc.tau) / tau_rate;
                 L = static_cast<int>(std::clamp(std::ceil(need) + 1.0, std::min(4.0, double(K)), double(K)));
             }
             // Where several volumes meet, the subspace and its sample array: it ends at K
@@ -678,15 +697,15 @@ struct Tracer {
             ++stats.subspaces;
             if (nvol == 1) ++stats.single_volume_subspaces;
             const int n = static_cast<int>(std::min<int64_t>(s1 - s0 + 1, kmax - s0 + 1));
-            const float a_before = out[3];
-            int done = kernel::composite(slots, n, out, term, st.overlap);
+            const double tau_before = acc.tau;
+            int done = kernel::composite(slots, n, acc, st.overlap);
             if (done >= 0) {
                 ++stats.terminated;
                 k_stop = s0 + done;
                 break;
             }
-            if (out[3] > a_before && out[3] < 1.0f) {
-                double sub = -std::log((1.0 - out[3]) / (1.0 - a_before)) / n;
+            if (acc.tau > tau_before) {
+                double sub = (acc.tau - tau_before) / n;
                 tau_rate = tau_rate > 0 ? 0.5 * (tau_rate + sub) : sub;
             }
             s0 = s1 + 1;
@@ -699,6 +718,10 @@ struct Tracer {
             int64_t hi = std::min(a.iv.k_end, k_stop);
             if (hi >= a.iv.k_begin) stats.samples_needed += static_cast<uint64_t>(hi - a.iv.k_begin + 1);
         }
+        out[0] = acc.r;
+        out[1] = acc.g;
+        out[2] = acc.b;
+        out[3] = static_cast<float>(-std::expm1(-acc.tau));
         for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
         // Premultiplied colour never exceeds opacity.
         for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
@@ -1011,13 +1034,16 @@ double ref_sample(Get get, const int dims[3], Vec3 p, bool linear) {
     double fx = ref_axis(p.x, dims[0], &i0, &i1);
     double fy = ref_axis(p.y, dims[1], &j0, &j1);
     double fz = ref_axis(p.z, dims[2], &k0, &k1);
-    double v = 0;
+    double v = 0, wsum = 0;
     for (int c = 0; c < 8; ++c) {
+        // NaN voxels are no data: the valid corners with renormalised weights (as the kernel).
         double w = (c & 1 ? fx : 1 - fx) * (c & 2 ? fy : 1 - fy) * (c & 4 ? fz : 1 - fz);
-        if (w == 0) continue;
-        v += w * get(c & 1 ? i1 : i0, c & 2 ? j1 : j0, c & 4 ? k1 : k0);
+        double x = get(c & 1 ? i1 : i0, c & 2 ? j1 : j0, c & 4 ? k1 : k0);
+        if (std::isnan(x)) continue;
+        v += w * x;
+        wsum += w;
     }
-    return v;
+    return wsum > 0 ? v / wsum : NAN;
 }
 
 }  // namespace

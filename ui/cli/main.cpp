@@ -27,6 +27,7 @@ using namespace mvr;
 
 namespace mvr {
 int cmd_bench(int argc, char** argv);  // bench_cmd.cpp
+int cmd_check(int argc, char** argv);  // check_cmd.cpp
 }
 
 namespace {
@@ -40,6 +41,8 @@ const char* kUsage =
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
+    "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
+    "  mvr check [--quick] [--case NAME] [--gl]   the stability suite (stiff and extreme cases)\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
@@ -339,6 +342,7 @@ int cmd_phantom(const Args& a) {
 int main(int argc, char** argv) {
     try {
         if (argc >= 2 && std::string(argv[1]) == "bench") return cmd_bench(argc, argv);
+        if (argc >= 2 && std::string(argv[1]) == "check") return cmd_check(argc, argv);
         Args a = parse_args(argc, argv);
         if (a.command.empty() || a.command == "help" || a.command == "--help" ||
             a.command == "-h" || a.flag("--help") || a.flag("-h")) {

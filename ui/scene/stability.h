@@ -1,0 +1,45 @@
+// The named suite of stiff and extreme cases (issue 6), built in one place for the tests, the
+// bench and `mvr check`: each case has its volumes, camera and settings, an expected image
+// (closed form, or the double-precision reference) and the tolerance the check applies.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "plugin/core/camera.h"
+#include "plugin/core/raycaster.h"
+#include "plugin/core/volume.h"
+
+namespace mvr {
+
+struct StabilityCase {
+    std::string name;
+    std::string expectation;  // "closed form: ..." or "reference"
+    std::vector<RenderVolume> volumes;
+    Camera camera;
+    RenderSettings settings;
+    double tolerance = 1e-4;  // max abs error in linear RGBA against the expectation
+    // The expected image; empty: the double-precision reference at an 8x finer step.
+    std::function<Image()> closed_form;
+    // Cases whose overlap mode must not depend on the order of the volumes.
+    bool check_order_independence = false;
+};
+
+// All cases; `quick` shrinks the slow ones (CI).
+std::vector<StabilityCase> stability_suite(bool quick = false);
+
+struct CheckResult {
+    std::string name, backend, expectation, note;
+    double max_error = 0, rmse = 0, tolerance = 0;
+    size_t non_finite = 0, out_of_range = 0;
+    double seconds = 0;
+    bool passed = false;
+};
+
+// Runs one case on the CPU backend (the GL backend adds itself in the GL library).
+CheckResult check_case_cpu(const StabilityCase& c);
+// The `mvr check` table.
+std::string check_table(const std::vector<CheckResult>& results);
+
+}  // namespace mvr
