@@ -270,9 +270,11 @@ std::string fragment_source(const ProgramPlan& plan) {
             fail("GLSL program: volume " + std::to_string(v) + " has a mask on a missing page");
         const std::string V = std::to_string(v), G = std::to_string(vp.grid);
         const double to_stored = texel_to_stored(plan.grids[vp.grid].type);
-        std::string fetch = vp.linear
-                                ? "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")"
-                                : "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")";
+        // Float grids may hold NaN voxels: interpolated by hand, skipping them (no data).
+        const bool nan_grid = plan.grids[vp.grid].type == ScalarType::Float32;
+        std::string fetch = !vp.linear ? "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
+                            : nan_grid ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
+                                       : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
         if (to_stored != 1.0) fetch += " * " + literal(to_stored);
         Values values = {
             {"V", V}, {"G", G}, {"FETCH", fetch}, {"P", std::to_string(std::max(0, vp.mask_page))}};

@@ -118,6 +118,31 @@ float mvrFetchLinear(sampler3D grid, vec3 p, vec3 invSize)
     return textureLod(grid, (p + 0.5) * invSize, 0.0).r;
 }
 
+// Trilinear value of a float grid, which may hold NaN: NaN voxels are no data, so the valid
+// corners of the cell are interpolated with renormalised weights; when all eight are NaN it
+// returns MVR_NO_DATA (GLSL 1.50 cannot write a NaN literal), which nan_check rejects. As the
+// CPU's clamped cell lookup: the cell is clamped into the grid.
+#define MVR_NO_DATA (-3.0e38)
+float mvrFetchLinearNanSafe(sampler3D grid, vec3 p, vec3 size)
+{
+    vec3 q = clamp(p, vec3(0.0), size - 1.0);
+    ivec3 i0 = ivec3(floor(q));
+    vec3 f = q - vec3(i0);
+    ivec3 hi = ivec3(size) - 1;
+    float sum = 0.0, wsum = 0.0;
+    for (int c = 0; c < 8; ++c) {
+        ivec3 o = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+        vec3 w3 = mix(vec3(1.0) - f, f, vec3(o));
+        float w = w3.x * w3.y * w3.z;
+        float v = texelFetch(grid, min(i0 + o, hi), 0).r;
+        if (!isnan(v)) {
+            sum += w * v;
+            wsum += w;
+        }
+    }
+    return wsum > 0.0 ? sum / wsum : MVR_NO_DATA;
+}
+
 // Nearest voxel, clamped into the grid, read without filtering.
 float mvrFetchNearest(sampler3D grid, vec3 p, vec3 size)
 {

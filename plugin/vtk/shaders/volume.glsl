@@ -120,8 +120,8 @@ if (!(m > 0.0)) {
 }
 
 //@section nan_check
-if (isnan(val)) {
-    return false;  // NaN voxels contribute nothing
+if (isnan(val) || val <= MVR_NO_DATA) {
+    return false;  // a sample with no valid voxel in its cell contributes nothing
 }
 
 //@section opacity_alpha
