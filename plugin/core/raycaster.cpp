@@ -380,6 +380,30 @@ Frame camera_frame(const Camera& cam, int w, int h) {
     return f;
 }
 
+// Tables are rebuilt only when their inputs change (a transfer-function edit, a new step):
+// building one costs 4096 evaluations of the piecewise-linear functions and of log/exp, which
+// would dominate the frame time of small or distant volumes.
+Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
+    std::string key;
+    auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
+    put(ds), put(n), put(g.rescale_slope), put(g.rescale_intercept), put(tf.unit_distance);
+    for (const auto& p : tf.color) put(p.x), put(p.r), put(p.g), put(p.b);
+    put(-1);
+    for (const auto& p : tf.opacity) put(p.x), put(p.a);
+    static std::mutex mu;
+    static std::map<std::string, Lut> cache;
+    {
+        std::lock_guard<std::mutex> lock(mu);
+        auto it = cache.find(key);
+        if (it != cache.end()) return it->second;
+    }
+    Lut L = build_lut(tf, g, ds, n);
+    std::lock_guard<std::mutex> lock(mu);
+    if (cache.size() > 1024) cache.clear();
+    cache.emplace(key, L);
+    return L;
+}
+
 // Per-brick scalar range and mask maximum of a volume's crop box (each brick's voxels plus
 // the one-voxel border that trilinear samples inside it can reach). Depends only on the data,
 // so it is computed once per (grid, mask, crop) and kept; the transfer function decides per
@@ -555,7 +579,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
             s.msz = static_cast<int64_t>(cs[0]) * cs[1];
             s.mask_bytes = v.mask->size();
         }
-        s.lut = build_lut(v.tf, g, st.sample_distance, st.lut_size);
+        s.lut = cached_lut(v.tf, g, st.sample_distance, st.lut_size);
         s.ds = static_cast<float>(st.sample_distance);
         s.inv_unit = static_cast<float>(1.0 / v.tf.unit_distance);
         s.linear = v.interpolation == Interpolation::Linear;
