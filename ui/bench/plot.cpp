@@ -24,10 +24,13 @@ std::string tick_label(double v) {
 std::vector<double> ticks(double lo, double hi, bool log) {
     std::vector<double> t;
     if (log) {
-        for (double e = std::floor(std::log10(lo)); e <= std::ceil(std::log10(hi)); e += 1) {
-            double v = std::pow(10.0, e);
-            if (v >= lo * 0.999 && v <= hi * 1.001) t.push_back(v);
-        }
+        // Powers of ten; over less than three decades also 2 and 5 times them.
+        bool fine = std::log10(hi / lo) < 3;
+        for (double e = std::floor(std::log10(lo)); e <= std::ceil(std::log10(hi)); e += 1)
+            for (double m : fine ? std::vector<double>{1, 2, 5} : std::vector<double>{1}) {
+                double v = m * std::pow(10.0, e);
+                if (v >= lo * 0.999 && v <= hi * 1.001) t.push_back(v);
+            }
         if (t.size() < 2) t = {lo, hi};
         return t;
     }
@@ -42,7 +45,7 @@ std::vector<double> ticks(double lo, double hi, bool log) {
 
 void write_plot(const Plot& p, const std::string& path) {
     cv::Mat img(p.height, p.width, CV_8UC3, cv::Scalar(255, 255, 255));
-    const int left = 80, right = 190, top = 40, bottom = 60;
+    const int left = 80, right = 190, top = 50, bottom = 60;
     const int pw = p.width - left - right, ph = p.height - top - bottom;
     double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
     for (const auto& s : p.series)
@@ -83,9 +86,9 @@ void write_plot(const Plot& p, const std::string& path) {
         cv::putText(img, tick_label(t), {8, Y(t) + 4}, font, 0.42, black, 1, cv::LINE_AA);
     }
     cv::rectangle(img, {left, top}, {left + pw, top + ph}, black, 1);
-    cv::putText(img, p.title, {left, 25}, font, 0.55, black, 1, cv::LINE_AA);
+    cv::putText(img, p.title, {left, 18}, font, 0.5, black, 1, cv::LINE_AA);
     cv::putText(img, p.xlabel, {left + pw / 2 - 60, p.height - 15}, font, 0.5, black, 1, cv::LINE_AA);
-    cv::putText(img, p.ylabel, {8, top - 10}, font, 0.45, black, 1, cv::LINE_AA);
+    cv::putText(img, p.ylabel, {8, top - 12}, font, 0.45, black, 1, cv::LINE_AA);
     int ly = top + 10;
     for (const auto& s : p.series) {
         cv::Scalar c(s.rgb[2], s.rgb[1], s.rgb[0]);
