@@ -50,11 +50,9 @@ std::string RenderStats::str() const {
     return buf;
 }
 
-RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
-                             Vec3 origin, Vec3 dir, double ds, double t_min, double t_max) {
+RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
+                                  double t_min, double t_max) {
     RayInterval iv;
-    Vec3 o = world_to_index.point(origin);
-    Vec3 d = world_to_index.vector(dir);
     double t0 = t_min, t1 = t_max;
     for (int a = 0; a < 3; ++a) {
         if (d[a] == 0.0) {
@@ -76,6 +74,12 @@ RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], con
     iv.k_begin = static_cast<int64_t>(std::floor(t0 / ds - 0.5)) + 1;
     iv.k_end = static_cast<int64_t>(std::ceil(t1 / ds + 0.5)) - 1;
     return iv;
+}
+
+RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
+                             Vec3 origin, Vec3 dir, double ds, double t_min, double t_max) {
+    return intersect_index_space(world_to_index.point(origin), world_to_index.vector(dir), lo, hi,
+                                 ds, t_min, t_max);
 }
 
 namespace kernel {
@@ -629,7 +633,7 @@ struct Tracer {
             Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
             Vec3 d = v.dF + v.dR * nx + v.dU * ny;
             if (perspective) d = d / worldlen(nx, ny);  // unit length in world space
-            RayInterval iv = intersect_index(o, d, v.lo, v.hi, ds, t_max);
+            RayInterval iv = intersect_index_space(o, d, v.lo, v.hi, ds, 0.0, t_max);
             if (iv.empty()) continue;
             Active a;
             a.v = &v;
@@ -836,29 +840,6 @@ struct Tracer {
     double rr = 0, uu = 0;
     bool perspective = true;
 
-    // The slab test in index space (as intersect_volume, with the ray already transformed).
-    static RayInterval intersect_index(Vec3 o, Vec3 d, const double lo[3], const double hi[3],
-                                       double ds, double t_max) {
-        RayInterval iv;
-        double t0 = 0.0, t1 = t_max;
-        for (int a = 0; a < 3; ++a) {
-            if (d[a] == 0.0) {
-                if (o[a] < lo[a] || o[a] > hi[a]) return iv;
-                continue;
-            }
-            double inv = 1.0 / d[a];
-            double ta = (lo[a] - o[a]) * inv, tb = (hi[a] - o[a]) * inv;
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta);
-            t1 = std::min(t1, tb);
-        }
-        if (!(t1 > t0) || !std::isfinite(t0) || !std::isfinite(t1)) return iv;
-        iv.t_in = t0;
-        iv.t_out = t1;
-        iv.k_begin = static_cast<int64_t>(std::floor(t0 / ds - 0.5)) + 1;
-        iv.k_end = static_cast<int64_t>(std::ceil(t1 / ds + 0.5)) - 1;
-        return iv;
-    }
 };
 
 int thread_count(int requested) {

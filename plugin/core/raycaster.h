@@ -92,5 +92,8 @@ struct RayInterval {
 // [t_min, t_max]. Rays parallel to a face are handled without dividing by zero.
 RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
                              Vec3 origin, Vec3 dir, double ds, double t_min, double t_max);
+// The same with the ray already in index space (origin o, direction d: t stays world length).
+RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
+                                  double t_min, double t_max);
 
 }  // namespace mvr

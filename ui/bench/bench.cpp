@@ -116,6 +116,18 @@ struct VtkRig {
     }
 };
 
+// Median frame time of a VTK window over `frames` frames with the camera moving.
+void time_frames(VtkRig& rig, const Camera& base, int frames, BenchRow& r) {
+    std::vector<double> ms;
+    for (int f = 0; f < frames; ++f) {
+        auto t0 = Clock::now();
+        rig.frame(frame_camera(base, f));
+        ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
+    r.median_ms = median(ms);
+    r.fps = 1e3 / r.median_ms;
+}
+
 Image opaque(const Image& premult) {
     const float black[3] = {0, 0, 0};
     return over_background(premult, black);
@@ -250,14 +262,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             rig.ren->AddVolume(parts.multi);
             rig.frame(base);  // warm-up: program build, uploads
             r.error = image_error(rig.grab(), ref);
-            std::vector<double> ms;
-            for (int f = 0; f < o.frames; ++f) {
-                auto t0 = Clock::now();
-                rig.frame(frame_camera(base, f));
-                ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-            }
-            r.median_ms = median(ms);
-            r.fps = 1e3 / r.median_ms;
+            time_frames(rig, base, o.frames, r);
             rep.rows.push_back(r);
         }
         if (o.vtk && cf.experiment == "distance") {
@@ -293,14 +298,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
                 }
                 rig.frame(base);  // warm-up: shader compilation, texture upload
                 r.error = image_error(rig.grab(), ref);
-                std::vector<double> ms;
-                for (int f = 0; f < o.frames; ++f) {
-                    auto t0 = Clock::now();
-                    rig.frame(frame_camera(base, f));
-                    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-                }
-                r.median_ms = median(ms);
-                r.fps = 1e3 / r.median_ms;
+                time_frames(rig, base, o.frames, r);
                 rep.rows.push_back(r);
             }
         }

@@ -42,29 +42,7 @@ bool check_cases_gl(const std::vector<StabilityCase>& cases, std::vector<CheckRe
             out.push_back(r);
             continue;
         }
-        r.non_finite = count_non_finite(im);
-        r.out_of_range = count_outside(im, 0, 1);
-        Image expected;
-        if (c.closed_form) {
-            expected = c.closed_form();
-        } else {
-            ReferenceSettings rs;
-            rs.refine = 8;
-            expected = render_reference(c.volumes, c.camera, c.settings, rs);
-        }
-        double sum = 0;
-        size_t n = 0;
-        for (size_t i = 0; i < im.rgba.size() && i < expected.rgba.size(); ++i) {
-            float e = expected.rgba[i];
-            if (std::isnan(e)) continue;
-            double d = std::fabs(static_cast<double>(im.rgba[i]) - e);
-            if (!std::isfinite(d)) continue;
-            r.max_error = std::max(r.max_error, d);
-            sum += d * d;
-            ++n;
-        }
-        r.rmse = n ? std::sqrt(sum / n) : 0;
-        r.passed = r.non_finite == 0 && r.out_of_range == 0 && r.max_error <= c.tolerance;
+        score(im, expected_image(c), c, r);
         out.push_back(r);
     }
     renderer.release(win);

@@ -347,25 +347,16 @@ std::vector<StabilityCase> stability_suite(bool quick) {
     return out;
 }
 
-CheckResult check_case_cpu(const StabilityCase& c) {
-    CheckResult r;
-    r.name = c.name;
-    r.backend = "cpu";
-    r.expectation = c.expectation;
-    r.tolerance = c.tolerance;
-    auto t0 = std::chrono::steady_clock::now();
-    Image im = render_cpu(c.volumes, c.camera, c.settings);
-    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+Image expected_image(const StabilityCase& c) {
+    if (c.closed_form) return c.closed_form();
+    ReferenceSettings rs;
+    rs.refine = 8;
+    return render_reference(c.volumes, c.camera, c.settings, rs);
+}
+
+void score(const Image& im, const Image& expected, const StabilityCase& c, CheckResult& r) {
     r.non_finite = count_non_finite(im);
     r.out_of_range = count_outside(im, 0, 1);
-    Image expected;
-    if (c.closed_form) {
-        expected = c.closed_form();
-    } else {
-        ReferenceSettings rs;
-        rs.refine = 8;
-        expected = render_reference(c.volumes, c.camera, c.settings, rs);
-    }
     double sum = 0;
     size_t n = 0;
     for (size_t i = 0; i < im.rgba.size() && i < expected.rgba.size(); ++i) {
@@ -379,6 +370,18 @@ CheckResult check_case_cpu(const StabilityCase& c) {
     }
     r.rmse = n ? std::sqrt(sum / n) : 0;
     r.passed = r.non_finite == 0 && r.out_of_range == 0 && r.max_error <= c.tolerance;
+}
+
+CheckResult check_case_cpu(const StabilityCase& c) {
+    CheckResult r;
+    r.name = c.name;
+    r.backend = "cpu";
+    r.expectation = c.expectation;
+    r.tolerance = c.tolerance;
+    auto t0 = std::chrono::steady_clock::now();
+    Image im = render_cpu(c.volumes, c.camera, c.settings);
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    score(im, expected_image(c), c, r);
     if (c.check_order_independence) {
         std::vector<RenderVolume> rev(c.volumes.rbegin(), c.volumes.rend());
         double d = image_error(render_cpu(rev, c.camera, c.settings), im).max_abs;

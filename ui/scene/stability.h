@@ -37,8 +37,13 @@ struct CheckResult {
     bool passed = false;
 };
 
-// Runs one case on the CPU backend (the GL backend adds itself in the GL library).
+// Runs one case on the CPU backend (the GL backend's runner is ui/cli/check_gl.cpp).
 CheckResult check_case_cpu(const StabilityCase& c);
+// What a case must give: its closed form, or the double-precision reference (8x finer).
+Image expected_image(const StabilityCase& c);
+// Fills r's errors and counts from a backend's image against the expectation (pixels the
+// closed form marks NaN are "don't care") and decides r.passed.
+void score(const Image& im, const Image& expected, const StabilityCase& c, CheckResult& r);
 // The `mvr check` table.
 std::string check_table(const std::vector<CheckResult>& results);
 
