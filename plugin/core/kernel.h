@@ -4,11 +4,13 @@
 
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "plugin/base/math.h"
 #include "plugin/core/grid.h"
 #include "plugin/core/raycaster.h"
+#include "transfer_functions/preintegration.h"
 
 namespace mvr::kernel {
 
@@ -56,6 +58,12 @@ struct VolumeSetup {
     float ds = 1, inv_unit = 1;
     bool linear = true;
     bool simd = false;  // the vector path handles this volume (type, sizes, interpolation)
+    // Segment rules (Integrator): 0 one sample per segment (exponential), 1 trapezoid over the
+    // segment's ends, 2 pre-integrated (table `pre`, over rescaled scalars). Scalar path only.
+    int seg = 0;
+    std::shared_ptr<const PreintegrationTable> pre;
+    const TransferFunction* tf = nullptr;  // the volume's TF (the adaptive integrator asks it)
+    float slope = 1, intercept = 0;  // stored -> rescaled scalar
     // Empty-space skipping: bricks of kBrick^3 voxels of the crop box; a brick is visible
     // when some sample inside it can have opacity (mask and transfer function). Rays sample
     // only the stretches through visible bricks. Off when (nearly) every brick is visible.
@@ -91,6 +99,11 @@ struct Slots {
         : r(K + kPad, 0.f), g(K + kPad, 0.f), b(K + kPad, 0.f), w(K + kPad, 0.f), t(K + kPad, 0.f) {}
     void reset(int n);
 };
+
+// The scalar (stored units; NaN where there is no data) and mask fraction at an index-space
+// position (clamped into the box), any voxel type: the adaptive integrator's point sampler.
+float sample_scalar(const VolumeSetup& v, float x, float y, float z);
+float sample_mask(const VolumeSetup& v, float x, float y, float z);
 
 // Samples one run of one volume into the slots. Vector code where v.simd, else scalar.
 void sample_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);

@@ -25,6 +25,26 @@ const char* overlap_name(OverlapMode m) {
     return "?";
 }
 
+const char* integrator_name(Integrator i) {
+    switch (i) {
+        case Integrator::Exponential: return "exponential";
+        case Integrator::Preintegrated: return "preintegrated";
+        case Integrator::Trapezoid: return "trapezoid";
+        case Integrator::Adaptive: return "adaptive";
+    }
+    return "?";
+}
+
+bool parse_integrator(const std::string& s, Integrator* out) {
+    for (Integrator i : {Integrator::Exponential, Integrator::Preintegrated, Integrator::Trapezoid,
+                         Integrator::Adaptive})
+        if (s == integrator_name(i)) {
+            *out = i;
+            return true;
+        }
+    return false;
+}
+
 bool parse_overlap(const std::string& s, OverlapMode* out) {
     for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction})
         if (s == overlap_name(m)) {
@@ -229,8 +249,109 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
     }
 }
 
+// Segment rules (trapezoid, pre-integrated): sample k stands for the segment around it, and
+// the scalars at the segment's two ends decide its optical depth and colour. The back of
+// one sample's segment is the front of the next, so a run of n samples takes n + 1 scalars.
+template <typename T, bool kLinear, bool kMask>
+void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    const T* vox = reinterpret_cast<const T*>(v.voxels);
+    const Lut& L = v.lut;
+    const float maxi = static_cast<float>(L.n - 1);
+    const double ds = v.ds;
+    auto pos = [&](double off, int c) {
+        return std::clamp(static_cast<float>(run.p[c] + off * run.step[c]), v.flo[c], v.fhi[c]);
+    };
+    auto scalar_at = [&](double off) {
+        float x = pos(off, 0), y = pos(off, 1), z = pos(off, 2);
+        return kLinear ? trilinear(vox, v.sy, v.sz, v.dims, x, y, z) : nearest(vox, v.sy, v.sz, v.dims, x, y, z);
+    };
+    // The segment ends of sample i, in steps from the run's first sample: the volume's first
+    // and last samples own only the part of their segment inside the volume.
+    const bool one = run.kb == run.ke;
+    auto front = [&](int i) {
+        return run.k0 + i == run.kb && !one ? i + 0.5 - run.len_b / ds : i - 0.5;
+    };
+    auto back = [&](int i) {
+        return run.k0 + i == run.ke && !one ? i - 0.5 + run.len_e / ds : i + 0.5;
+    };
+    float f = scalar_at(front(0));
+    for (int i = 0; i < run.n; ++i) {
+        const int64_t k = run.k0 + i;
+        float b = scalar_at(back(i));
+        float sf = f, sb = b;
+        f = b;
+        if constexpr (!std::numeric_limits<T>::is_integer) {
+            if (sf != sf) sf = sb;  // NaN voxels are no data: use the other end
+            if (sb != sb) sb = sf;
+            if (sf != sf) continue;
+        }
+        double len = ds;
+        if (k == run.kb) len = run.len_b;
+        if (k == run.ke) len = run.len_e;
+        if (!(len > 0)) continue;
+        float m = 1.0f;
+        if constexpr (kMask) {
+            float x = pos(i, 0) - v.mlo[0], y = pos(i, 1) - v.mlo[1], z = pos(i, 2) - v.mlo[2];
+            m = (kLinear ? trilinear(v.mask, v.msy, v.msz, v.mdims, x, y, z)
+                         : nearest(v.mask, v.msy, v.msz, v.mdims, x, y, z)) *
+                (1.0f / 255.0f);
+            if (!(m > 0.0f)) continue;
+        }
+        double tau;
+        float cr, cg, cb;
+        if (v.seg == 2) {
+            SegmentOptics o = preintegrated_segment(*v.pre, sf * v.slope + v.intercept,
+                                                    sb * v.slope + v.intercept, len);
+            tau = o.tau;
+            cr = static_cast<float>(o.r), cg = static_cast<float>(o.g), cb = static_cast<float>(o.b);
+        } else {
+            const int i0 = static_cast<int>(std::clamp(sf * L.scale + L.bias, 0.0f, maxi));
+            const int i1 = static_cast<int>(std::clamp(sb * L.scale + L.bias, 0.0f, maxi));
+            const double t0 = L.tau(i0), t1 = L.tau(i1);  // optical depths of a full step
+            tau = 0.5 * (t0 + t1) * (len / ds);
+            const double w0 = t0 + t1 > 0 ? t0 / (t0 + t1) : 0.5, w1 = 1.0 - w0;
+            cr = static_cast<float>(w0 * L.r(i0) + w1 * L.r(i1));
+            cg = static_cast<float>(w0 * L.g(i0) + w1 * L.g(i1));
+            cb = static_cast<float>(w0 * L.b(i0) + w1 * L.b(i1));
+        }
+        if (kMask && m < 1.0f && tau > 0) {
+            // Opacity times mask, as for one sample: through the segment's mean opacity per
+            // unit distance.
+            const double u = 1.0 / v.inv_unit;
+            const double a = -std::expm1(-tau * u / len) * m;
+            tau = -std::log1p(-a) * len / u;
+        }
+        tau = std::min<double>(kTauMax, tau);
+        const float ftau = static_cast<float>(tau);
+        const float alpha = static_cast<float>(-std::expm1(-tau));
+        if (!(alpha > 0.0f)) continue;
+        const int j = run.slot0 + i;
+        if (mode == OverlapMode::Sequential) {
+            float w = (1.0f - s.w[j]) * alpha;
+            s.r[j] += w * cr;
+            s.g[j] += w * cg;
+            s.b[j] += w * cb;
+            s.w[j] += w;
+        } else {
+            float w = mode == OverlapMode::Weighted ? alpha : ftau;
+            s.r[j] += w * cr;
+            s.g[j] += w * cg;
+            s.b[j] += w * cb;
+            s.w[j] += w;
+            s.t[j] += ftau;
+        }
+    }
+}
+
 template <typename T>
 void scalar_type(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
+    if (v.seg) {
+        if (v.linear)
+            v.mask ? segment_run<T, true, true>(v, r, s, m) : segment_run<T, true, false>(v, r, s, m);
+        else
+            v.mask ? segment_run<T, false, true>(v, r, s, m) : segment_run<T, false, false>(v, r, s, m);
+        return;
+    }
     if (v.linear)
         v.mask ? scalar_run<T, true, true>(v, r, s, m) : scalar_run<T, true, false>(v, r, s, m);
     else
@@ -250,6 +371,41 @@ void sample_run_scalar(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode
         case ScalarType::Float32: return scalar_type<float>(v, r, s, m);
         case ScalarType::Float64: return scalar_type<double>(v, r, s, m);
     }
+}
+
+namespace {
+template <typename T>
+float scalar_of(const VolumeSetup& v, float x, float y, float z) {
+    const T* vox = reinterpret_cast<const T*>(v.voxels);
+    return v.linear ? trilinear(vox, v.sy, v.sz, v.dims, x, y, z) : nearest(vox, v.sy, v.sz, v.dims, x, y, z);
+}
+}  // namespace
+
+float sample_scalar(const VolumeSetup& v, float x, float y, float z) {
+    x = std::clamp(x, v.flo[0], v.fhi[0]);
+    y = std::clamp(y, v.flo[1], v.fhi[1]);
+    z = std::clamp(z, v.flo[2], v.fhi[2]);
+    switch (v.type) {
+        case ScalarType::UInt8: return scalar_of<uint8_t>(v, x, y, z);
+        case ScalarType::Int8: return scalar_of<int8_t>(v, x, y, z);
+        case ScalarType::UInt16: return scalar_of<uint16_t>(v, x, y, z);
+        case ScalarType::Int16: return scalar_of<int16_t>(v, x, y, z);
+        case ScalarType::UInt32: return scalar_of<uint32_t>(v, x, y, z);
+        case ScalarType::Int32: return scalar_of<int32_t>(v, x, y, z);
+        case ScalarType::Float32: return scalar_of<float>(v, x, y, z);
+        case ScalarType::Float64: return scalar_of<double>(v, x, y, z);
+    }
+    return NAN;
+}
+
+float sample_mask(const VolumeSetup& v, float x, float y, float z) {
+    if (!v.mask) return 1.0f;
+    x = std::clamp(x, v.flo[0], v.fhi[0]) - v.mlo[0];
+    y = std::clamp(y, v.flo[1], v.fhi[1]) - v.mlo[1];
+    z = std::clamp(z, v.flo[2], v.fhi[2]) - v.mlo[2];
+    float m = v.linear ? trilinear(v.mask, v.msy, v.msz, v.mdims, x, y, z)
+                       : nearest(v.mask, v.msy, v.msz, v.mdims, x, y, z);
+    return m * (1.0f / 255.0f);
 }
 
 int composite_scalar(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
@@ -406,6 +562,28 @@ Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
     if (cache.size() > 1024) cache.clear();
     cache.emplace(key, L);
     return L;
+}
+
+// Pre-integration tables likewise: n^2 segment integrals, rebuilt on a TF edit or a new step.
+std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferFunction& tf, double ds, int n) {
+    std::string key;
+    auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
+    put(ds), put(n), put(tf.unit_distance);
+    for (const auto& p : tf.color) put(p.x), put(p.r), put(p.g), put(p.b);
+    put(-1);
+    for (const auto& p : tf.opacity) put(p.x), put(p.a);
+    static std::mutex mu;
+    static std::map<std::string, std::shared_ptr<const PreintegrationTable>> cache;
+    {
+        std::lock_guard<std::mutex> lock(mu);
+        auto it = cache.find(key);
+        if (it != cache.end()) return it->second;
+    }
+    auto t = std::make_shared<const PreintegrationTable>(build_preintegration_table(tf, ds, n));
+    std::lock_guard<std::mutex> lock(mu);
+    if (cache.size() > 64) cache.clear();
+    cache[key] = t;
+    return t;
 }
 
 // Per-brick scalar range and mask maximum of a volume's crop box (each brick's voxels plus
@@ -584,6 +762,15 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
             s.mask_bytes = v.mask->size();
         }
         s.lut = cached_lut(v.tf, g, st.sample_distance, st.lut_size);
+        if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
+            s.seg = 2;
+            s.pre = cached_preintegration(v.tf, st.sample_distance, st.preintegration_size);
+        } else if (st.integrator == Integrator::Trapezoid) {
+            s.seg = 1;
+        }
+        s.tf = &v.tf;
+        s.slope = static_cast<float>(g.rescale_slope);
+        s.intercept = static_cast<float>(g.rescale_intercept);
         s.ds = static_cast<float>(st.sample_distance);
         s.inv_unit = static_cast<float>(1.0 / v.tf.unit_distance);
         s.linear = v.interpolation == Interpolation::Linear;
@@ -594,7 +781,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         brick_visibility(v, s);
         s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
                  (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
-                 (!s.mask || s.mask_bytes >= 4);
+                 (!s.mask || s.mask_bytes >= 4) && s.seg == 0;
         out.push_back(std::move(s));
     }
     return out;
@@ -654,6 +841,10 @@ struct Tracer {
         for (const auto& a : act) kmin = std::min(kmin, a.b0), kmax = std::max(kmax, a.b1);
         if (act.empty()) return;
         ++stats.rays;
+        if (st.integrator == Integrator::Adaptive) {
+            trace_adaptive(out);
+            return;
+        }
         const int K = st.subspace_length;
         const float term = static_cast<float>(st.termination);
         kernel::RayAcc acc;
@@ -755,6 +946,190 @@ struct Tracer {
         for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
     }
 
+    // ---- The adaptive integrator ------------------------------------------------------------
+    // The ray's pieces (volume intervals, cut to the stretches through visible bricks) are
+    // merged into stretches with a fixed set of active volumes; empty stretches are jumped
+    // over. Inside a stretch the extinction of all active volumes (mixed by extinction) is
+    // integrated with steps h that are controlled by the error: each step compares the
+    // trapezoid rule over the whole step with the two half steps (the midpoint sample is the
+    // one new point, the end is shared with the next step), each piece composited with its
+    // exact exponential attenuation, so stiff media stay in [0, 1]. The error of a step,
+    // weighted by the transmittance in front of it, must stay below tolerance * h / L (L the
+    // ray's length inside volumes): the image error stays below the tolerance. A step also
+    // fails when the transfer function reaches a higher opacity over the scalars between its
+    // samples than the samples show (a thin opaque layer the step could jump over), and it
+    // never exceeds one voxel along the ray, so no layer the data can hold is stepped over.
+    struct AdVol {
+        const Active* a;
+        double k_base;   // index position = p0 + step * (t / ds - k_base)
+        float s0 = 0;    // scalar at the current step's front
+        float m0 = 1;
+        double sig0 = 0, c0[3] = {0, 0, 0};
+    };
+    std::vector<AdVol> on;
+    struct Pt {
+        float s = 0, m = 1;
+        double sig = 0, c[3] = {0, 0, 0};
+    };
+    std::vector<Pt> pm, p1;  // the mid and end points of the current step, per active volume
+
+    void ad_eval(const AdVol& w, double t, float* sval, float* mval, double* sig, double c[3]) const {
+        const VolumeSetup& v = *w.a->v;
+        const double q = t / st.sample_distance - w.k_base;
+        const float x = static_cast<float>(w.a->p0[0] + q * w.a->step[0]);
+        const float y = static_cast<float>(w.a->p0[1] + q * w.a->step[1]);
+        const float z = static_cast<float>(w.a->p0[2] + q * w.a->step[2]);
+        float val = kernel::sample_scalar(v, x, y, z);
+        float m = v.mask ? kernel::sample_mask(v, x, y, z) : 1.0f;
+        *sval = val;
+        *mval = m;
+        *sig = 0;
+        c[0] = c[1] = c[2] = 0;
+        if (val != val || !(m > 0.0f)) return;
+        const Lut& L = v.lut;
+        const int idx = static_cast<int>(std::clamp(val * L.scale + L.bias, 0.0f, static_cast<float>(L.n - 1)));
+        const double a = static_cast<double>(L.opacity(idx)) * std::min(m, 1.0f);
+        const double sig_cap = kTauMax / st.sample_distance;
+        *sig = a >= 1.0 ? sig_cap : std::min(sig_cap, -std::log1p(-a) * v.inv_unit);
+        c[0] = L.r(idx), c[1] = L.g(idx), c[2] = L.b(idx);
+    }
+
+    // The highest extinction the volume's TF gives between scalars lo and hi (stored units).
+    static double peak_sigma(const VolumeSetup& v, float lo, float hi, float m, double sig_cap) {
+        if (!(lo == lo) || !(hi == hi)) return 0;
+        double a = v.tf->max_opacity(lo * v.slope + v.intercept, hi * v.slope + v.intercept);
+        if (v.slope < 0) a = v.tf->max_opacity(hi * v.slope + v.intercept, lo * v.slope + v.intercept);
+        a = std::clamp(a, 0.0, 1.0) * std::min(m, 1.0f);
+        return a >= 1.0 ? sig_cap : std::min(sig_cap, -std::log1p(-a) * v.inv_unit);
+    }
+
+    void trace_adaptive(float out[4]) {
+        const double ds = st.sample_distance;
+        const double tol = std::max(1e-9, st.tolerance);
+        const double sig_cap = kTauMax / ds;
+        kernel::RayAcc acc;
+        acc.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
+        // Stretches: the sorted ends of every piece.
+        std::vector<double> ends;
+        std::vector<std::pair<double, double>> span(act.size());
+        for (size_t i = 0; i < act.size(); ++i) {
+            const Active& a = act[i];
+            double ta = std::max(a.iv.t_in, (static_cast<double>(a.b0) - 0.5) * ds);
+            double tb = std::min(a.iv.t_out, (static_cast<double>(a.b1) + 0.5) * ds);
+            span[i] = {ta, tb};
+            if (tb > ta) ends.push_back(ta), ends.push_back(tb);
+        }
+        std::sort(ends.begin(), ends.end());
+        ends.erase(std::unique(ends.begin(), ends.end()), ends.end());
+        double total = 0;
+        for (size_t e = 0; e + 1 < ends.size(); ++e) {
+            double mid = 0.5 * (ends[e] + ends[e + 1]);
+            for (size_t i = 0; i < act.size(); ++i)
+                if (span[i].first <= mid && span[i].second >= mid) {
+                    total += ends[e + 1] - ends[e];
+                    break;
+                }
+        }
+        double h = ds;
+        bool done = false;
+        for (size_t e = 0; e + 1 < ends.size() && !done; ++e) {
+            const double a0 = ends[e], b0 = ends[e + 1];
+            const double mid = 0.5 * (a0 + b0);
+            on.clear();
+            double h_cap = INFINITY;
+            for (size_t i = 0; i < act.size(); ++i) {
+                if (!(span[i].first <= mid && span[i].second >= mid)) continue;
+                AdVol w;
+                w.a = &act[i];
+                w.k_base = static_cast<double>(act[i].iv.k_begin);
+                on.push_back(w);
+                const Vec3& sp = act[i].step;
+                double idx_per_world = std::sqrt(dot(sp, sp)) / ds;
+                if (idx_per_world > 0) h_cap = std::min(h_cap, 1.0 / idx_per_world);  // one voxel
+            }
+            if (on.empty()) continue;  // empty stretch: jumped over
+            const double h_min = std::min(ds, h_cap) / 256.0;
+            h_cap = std::min(h_cap, 4.0 * ds);
+            double t = a0;
+            for (auto& w : on) ad_eval(w, t, &w.s0, &w.m0, &w.sig0, w.c0);
+            stats.samples += on.size();
+            while (t < b0 && !done) {
+                h = std::clamp(h, h_min, h_cap);
+                if (b0 - t < 1.5 * h_min || t + h > b0) h = b0 - t;
+                const double tm = t + 0.5 * h, t1 = t + h;
+                // Mixture at the three points: extinction and sigma-weighted colour sums.
+                double S[3] = {0, 0, 0}, N[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+                double miss = 0;
+                const size_t nv = on.size();
+                pm.resize(nv);
+                p1.resize(nv);
+                for (size_t i = 0; i < nv; ++i) {
+                    AdVol& w = on[i];
+                    ad_eval(w, tm, &pm[i].s, &pm[i].m, &pm[i].sig, pm[i].c);
+                    ad_eval(w, t1, &p1[i].s, &p1[i].m, &p1[i].sig, p1[i].c);
+                    const double sg[3] = {w.sig0, pm[i].sig, p1[i].sig};
+                    const double* cc[3] = {w.c0, pm[i].c, p1[i].c};
+                    for (int k = 0; k < 3; ++k) {
+                        S[k] += sg[k];
+                        for (int ch = 0; ch < 3; ++ch) N[k][ch] += sg[k] * cc[k][ch];
+                    }
+                    float lo = std::min({w.s0, pm[i].s, p1[i].s}), hi = std::max({w.s0, pm[i].s, p1[i].s});
+                    float mm = std::max({w.m0, pm[i].m, p1[i].m});
+                    double peak = peak_sigma(*w.a->v, lo, hi, mm, sig_cap);
+                    miss += std::max(0.0, peak - std::max({sg[0], sg[1], sg[2]})) * h;
+                }
+                stats.samples += 2 * nv;
+                auto piece = [&](int k0, int k1, double len, double C[3]) {
+                    double tau = std::min<double>(kTauMax, 0.5 * (S[k0] + S[k1]) * len);
+                    double a = -std::expm1(-tau), den = S[k0] + S[k1];
+                    for (int ch = 0; ch < 3; ++ch)
+                        C[ch] = den > 0 ? a * (N[k0][ch] + N[k1][ch]) / den : 0.0;
+                    return tau;
+                };
+                double CF[3], Ca[3], Cb[3];
+                const double tF = piece(0, 2, h, CF);
+                const double ta = piece(0, 1, 0.5 * h, Ca);
+                const double tb = piece(1, 2, 0.5 * h, Cb);
+                const double Ta = std::exp(-ta);
+                double CH[3];
+                for (int ch = 0; ch < 3; ++ch) CH[ch] = Ca[ch] + Ta * Cb[ch];
+                const double T = std::exp(-acc.tau);
+                double err = std::abs(std::exp(-tF) - std::exp(-(ta + tb)));
+                for (int ch = 0; ch < 3; ++ch) err = std::max(err, std::abs(CF[ch] - CH[ch]));
+                err = T * (err + std::min(1.0, miss));
+                const double budget = tol * h / std::max(total, 1e-300);
+                if (err <= budget || h <= h_min * 1.0001) {
+                    acc.r += static_cast<float>(T * CH[0]);
+                    acc.g += static_cast<float>(T * CH[1]);
+                    acc.b += static_cast<float>(T * CH[2]);
+                    acc.tau += ta + tb;
+                    t = t1;
+                    for (size_t i = 0; i < nv; ++i) {
+                        AdVol& w = on[i];
+                        w.s0 = p1[i].s, w.m0 = p1[i].m, w.sig0 = p1[i].sig;
+                        std::copy(p1[i].c, p1[i].c + 3, w.c0);
+                    }
+                    if (acc.tau >= acc.tau_stop) {
+                        done = true;
+                        ++stats.terminated;
+                    }
+                    // Trapezoid local error ~ h^3 against a budget ~ h: grow as (budget/err)^(1/2).
+                    double f = err > 0 ? 0.9 * std::sqrt(budget / err) : 2.0;
+                    h *= std::clamp(f, 0.5, 2.0);
+                } else {
+                    double f = 0.9 * std::sqrt(budget / err);
+                    h *= std::clamp(f, 0.125, 0.5);
+                }
+            }
+        }
+        out[0] = acc.r;
+        out[1] = acc.g;
+        out[2] = acc.b;
+        out[3] = static_cast<float>(-std::expm1(-acc.tau));
+        for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
+        for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+    }
+
     // Walks the ray through the volume's bricks (a 3D DDA in brick units) and adds one piece
     // per stretch of visible bricks, as sample ranges. False when no brick on the ray is visible.
     bool add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds) {
@@ -787,6 +1162,12 @@ struct Tracer {
         auto close = [&](double until) {
             int64_t k0 = std::max(a.iv.k_begin, static_cast<int64_t>(std::floor(open / ds - 0.5)) + 1);
             int64_t k1 = std::min(a.iv.k_end, static_cast<int64_t>(std::ceil(until / ds + 0.5)) - 1);
+            if (v.seg) {
+                // Segment rules read the scalars half a step beyond their sample: one sample
+                // more on each side keeps segments that reach into a visible brick.
+                k0 = std::max(a.iv.k_begin, k0 - 1);
+                k1 = std::min(a.iv.k_end, k1 + 1);
+            }
             if (k1 < k0) return;
             if (act.size() > before && act.back().b1 + 1 >= k0) {
                 act.back().b1 = std::max(act.back().b1, k1);  // touching pieces merge

@@ -28,6 +28,21 @@ enum class OverlapMode { Sequential, Weighted, Extinction };
 const char* overlap_name(OverlapMode m);
 bool parse_overlap(const std::string& s, OverlapMode* out);
 
+// How the ray integral is approximated between samples (issue 6):
+// - exponential: one classified sample per step, alpha = 1 - exp(-sigma ds) over the segment
+//   the sample owns (the default; a midpoint rule: second order for a smooth TF, first order
+//   at a step in the TF);
+// - preintegrated: every volume pre-integrated (RenderVolume::preintegrated turns it on per
+//   volume): each segment looked up by the scalars at its two ends;
+// - trapezoid: the optical depth of each segment by the trapezoid rule over its two ends;
+// - adaptive: error-controlled steps (RenderSettings::tolerance) instead of the fixed grid.
+// Segment rules (preintegrated, trapezoid) use the same samples and segments as exponential:
+// sample k owns [t_k - ds/2, t_k + ds/2] clipped to the volume, and its front and back
+// scalars are taken at that segment's ends.
+enum class Integrator { Exponential, Preintegrated, Trapezoid, Adaptive };
+const char* integrator_name(Integrator i);
+bool parse_integrator(const std::string& s, Integrator* out);
+
 struct RenderSettings {
     int width = 512, height = 512;
     double sample_distance = 1.0;  // ds, world units (mm)
@@ -36,6 +51,10 @@ struct RenderSettings {
     double termination = 0.99;  // stop a ray when its opacity reaches this
     int threads = 0;            // 0: all hardware threads
     int lut_size = 4096;        // transfer-function table entries per volume
+    Integrator integrator = Integrator::Exponential;
+    // Adaptive integrator: the largest error (linear RGBA, per pixel) the user accepts.
+    double tolerance = 1e-3;
+    int preintegration_size = 256;  // pre-integration table entries per axis
 };
 
 struct RenderStats {

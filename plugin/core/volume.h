@@ -45,6 +45,9 @@ struct RenderVolume {
     // World = transform * grid->index_to_world * index. The user's per-volume transform.
     Mat4 transform;
     Interpolation interpolation = Interpolation::Linear;
+    // Pre-integrated transfer function for this volume (transfer_functions/preintegration.h),
+    // whatever RenderSettings::integrator says for the others.
+    bool preintegrated = false;
 
     // index -> world for this volume (transform * index_to_world).
     Mat4 index_to_world() const { return transform * grid->index_to_world; }

@@ -42,7 +42,8 @@ const char* kUsage =
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
-    "  mvr check [--quick] [--case NAME] [--gl]   the stability suite (stiff and extreme cases)\n"
+    "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
+    "                  the stability suite (stiff and extreme cases) and the convergence orders\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
