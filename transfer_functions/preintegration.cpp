@@ -107,7 +107,7 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
             double mid_c[3];
             // Sub-steps resolve the attenuation inside the segment (each carries its exact
             // optical depth, so a step in the TF inside a sub-step is not lost).
-            const int m = std::clamp(2 * std::abs(i - j), 1, 64);
+            const int m = std::clamp(std::abs(i - j), 1, 16);
             const double l = length / m;
             double pa, qa[3];
             pf.at(sf, &pa, qa);

@@ -986,27 +986,43 @@ struct Tracer {
         *sig = 0;
         c[0] = c[1] = c[2] = 0;
         if (val != val || !(m > 0.0f)) return;
+        // The table interpolated linearly (exact for the piecewise-linear TF between its
+        // points): a nearest entry would be a staircase whose steps the error control sees.
         const Lut& L = v.lut;
-        const int idx = static_cast<int>(std::clamp(val * L.scale + L.bias, 0.0f, static_cast<float>(L.n - 1)));
-        const double a = static_cast<double>(L.opacity(idx)) * std::min(m, 1.0f);
+        const double li = std::clamp(static_cast<double>(val) * L.scale + L.bias - 0.5, 0.0, L.n - 1.0);
+        const int i0 = static_cast<int>(li), i1 = std::min(i0 + 1, L.n - 1);
+        const double f = li - i0;
+        auto lerp = [&](float p, float q) { return p + f * (static_cast<double>(q) - p); };
+        const double a = lerp(L.opacity(i0), L.opacity(i1)) * std::min(m, 1.0f);
         const double sig_cap = kTauMax / st.sample_distance;
         *sig = a >= 1.0 ? sig_cap : std::min(sig_cap, -std::log1p(-a) * v.inv_unit);
-        c[0] = L.r(idx), c[1] = L.g(idx), c[2] = L.b(idx);
+        c[0] = lerp(L.r(i0), L.r(i1)), c[1] = lerp(L.g(i0), L.g(i1)), c[2] = lerp(L.b(i0), L.b(i1));
     }
 
-    // The highest extinction the volume's TF gives between scalars lo and hi (stored units).
-    static double peak_sigma(const VolumeSetup& v, float lo, float hi, float m, double sig_cap) {
-        if (!(lo == lo) || !(hi == hi)) return 0;
-        double a = v.tf->max_opacity(lo * v.slope + v.intercept, hi * v.slope + v.intercept);
-        if (v.slope < 0) a = v.tf->max_opacity(hi * v.slope + v.intercept, lo * v.slope + v.intercept);
-        a = std::clamp(a, 0.0, 1.0) * std::min(m, 1.0f);
-        return a >= 1.0 ? sig_cap : std::min(sig_cap, -std::log1p(-a) * v.inv_unit);
+    // How much more extinction the volume's TF reaches at its points strictly between the
+    // scalars lo and hi (stored units) than at lo, mid and hi themselves: a peak of the TF that
+    // the step's three samples fall around. 0 when there is none.
+    static double hidden_peak(const VolumeSetup& v, float lo, float mid, float hi, float m) {
+        if (!(lo == lo) || !(hi == hi) || !(mid == mid)) return 0;
+        double a = lo * v.slope + v.intercept, b = hi * v.slope + v.intercept;
+        if (a > b) std::swap(a, b);
+        double inside = -1;
+        for (const auto& p : v.tf->opacity)
+            if (p.x > a && p.x < b) inside = std::max(inside, p.a);
+        if (inside < 0) return 0;
+        double seen = std::max({v.tf->opacity_at(a), v.tf->opacity_at(b),
+                                v.tf->opacity_at(mid * v.slope + v.intercept)});
+        if (!(inside > seen)) return 0;
+        auto sigma = [&](double o) {
+            o = std::clamp(o, 0.0, 1.0) * std::min(m, 1.0f);
+            return o >= 1.0 ? static_cast<double>(kTauMax) : -std::log1p(-o) * v.inv_unit;
+        };
+        return sigma(inside) - sigma(seen);
     }
 
     void trace_adaptive(float out[4]) {
         const double ds = st.sample_distance;
         const double tol = std::max(1e-9, st.tolerance);
-        const double sig_cap = kTauMax / ds;
         kernel::RayAcc acc;
         acc.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
         // Stretches: the sorted ends of every piece.
@@ -1055,8 +1071,9 @@ struct Tracer {
             stats.samples += on.size();
             while (t < b0 && !done) {
                 h = std::clamp(h, h_min, h_cap);
-                if (b0 - t < 1.5 * h_min || t + h > b0) h = b0 - t;
-                const double tm = t + 0.5 * h, t1 = t + h;
+                const bool last = b0 - t < 1.5 * h_min || t + h >= b0;
+                if (last) h = b0 - t;
+                const double tm = t + 0.5 * h, t1 = last ? b0 : t + h;
                 // Mixture at the three points: extinction and sigma-weighted colour sums.
                 double S[3] = {0, 0, 0}, N[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
                 double miss = 0;
@@ -1075,8 +1092,7 @@ struct Tracer {
                     }
                     float lo = std::min({w.s0, pm[i].s, p1[i].s}), hi = std::max({w.s0, pm[i].s, p1[i].s});
                     float mm = std::max({w.m0, pm[i].m, p1[i].m});
-                    double peak = peak_sigma(*w.a->v, lo, hi, mm, sig_cap);
-                    miss += std::max(0.0, peak - std::max({sg[0], sg[1], sg[2]})) * h;
+                    miss += std::min<double>(kTauMax, hidden_peak(*w.a->v, lo, pm[i].s, hi, mm)) * h;
                 }
                 stats.samples += 2 * nv;
                 auto piece = [&](int k0, int k1, double len, double C[3]) {
@@ -1096,9 +1112,13 @@ struct Tracer {
                 const double T = std::exp(-acc.tau);
                 double err = std::abs(std::exp(-tF) - std::exp(-(ta + tb)));
                 for (int ch = 0; ch < 3; ++ch) err = std::max(err, std::abs(CF[ch] - CH[ch]));
-                err = T * (err + std::min(1.0, miss));
+                // The half steps' own error is about a third of their difference to the whole
+                // step (trapezoid: local error ~ h^3, halves 4x smaller than the whole).
+                err = T * (err / 3.0 + std::min(1.0, miss));
                 const double budget = tol * h / std::max(total, 1e-300);
-                if (err <= budget || h <= h_min * 1.0001) {
+                // At the smallest step (the last one of a stretch may be up to 1.5x it) the step
+                // is taken whatever the estimate says.
+                if (err <= budget || h <= 1.5 * h_min) {
                     acc.r += static_cast<float>(T * CH[0]);
                     acc.g += static_cast<float>(T * CH[1]);
                     acc.b += static_cast<float>(T * CH[2]);

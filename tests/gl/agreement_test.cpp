@@ -14,6 +14,7 @@
 #include "plugin/core/raycaster.h"
 #include "tests/gl/gl_testing.h"
 #include "ui/scene/builders.h"
+#include "ui/scene/stability.h"
 
 using namespace mvr;
 using namespace mvr::gltest;
@@ -418,4 +419,51 @@ TEST_F(GlTest, LongTablesWrapOverTextureRows) {
     Image short_tables = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
     EXPECT_FALSE(r.plan().table_wrap);
     EXPECT_EQ(r.source().find("#define MVR_TABLE_WRAP"), std::string::npos);
+}
+
+// Pre-integrated rendering (RenderSettings::integrator = preintegrated): GL against the CPU
+// backend, which both follow preintegrated_segment() with the same segments and end scalars;
+// per-volume programs and the generic one (one loop over the volumes), with masks.
+TEST_F(GlTest, PreintegratedMatchesCpu) {
+    struct Item {
+        std::string name;
+        std::vector<RenderVolume> volumes;
+        Camera camera;
+        RenderSettings settings;
+        Tolerance tol;
+    };
+    std::vector<Item> items;
+    for (const auto& c : stability_suite(true)) {
+        if (c.name != "step_tf" && c.name != "nan_voxels" && c.name != "int16_full_range" &&
+            c.name != "anisotropic_spacing" && c.name != "overlap_32_extinction")
+            continue;
+        RenderSettings st = c.settings;
+        st.integrator = Integrator::Preintegrated;
+        if (c.name == "step_tf") st.sample_distance = 1.3;
+        if (c.volumes.size() > 8) st.preintegration_size = 64;  // 32 distinct tables
+        // Measured: rmse <= 4.3e-6, max abs <= 6e-6 (llvmpipe).
+        items.push_back({c.name, c.volumes, c.camera, st, {1e-5, 2e-5}});
+    }
+    {
+        SceneDesc d = small_config("overlapped", 64, 48);
+        Scene s = build_scene(d);
+        RenderSettings st = s.plan.settings;
+        st.integrator = Integrator::Preintegrated;
+        st.preintegration_size = 128;
+        // Measured: rmse 1.0e-4, max abs 2.0e-3: the 8-bit mask filtering of the exponential
+        // path (docs/gl_backend.md).
+        items.push_back({"overlapped (masks, int16)", s.plan.volumes, s.camera, st, {1.5e-4, 5e-3}});
+    }
+    for (const Item& it : items) {
+        Image cpu = render_cpu(it.volumes, it.camera, it.settings);
+        for (int generic : {0, 1}) {
+            if (generic && it.volumes.size() < 2) continue;
+            gl::GlRenderer r;
+            if (generic) r.set_generic_volume_count(1);
+            Image gl = r.render_image(context(), it.volumes, it.camera, it.settings);
+            EXPECT_TRUE(r.plan().preintegration());
+            expect_close(gl, cpu, it.tol, it.name + (generic ? " (generic)" : ""));
+            r.release(window);
+        }
+    }
 }

@@ -19,9 +19,9 @@ using namespace mvr::gltest;
 namespace {
 
 // Identifiers that exist only in multi-volume programs.
-const char* const kMultiVolumeCode[] = {"mvrSlot",      "MVR_K",         "mvrComposeSlots",
-                                        "mvrSlotWrite", "mvrClearSlots", "MVR_TAU_MAX",
-                                        "s0 += MVR_K"};
+const char* const kMultiVolumeCode[] = {"mvrSlot",       "MVR_K",        "mvrComposeSlots",
+                                        "mvrSlotWrite",  "mvrClearSlots", "s0 += MVR_K",
+                                        "mvrLoadVolume", "mvrVolumes"};
 
 size_t count(const std::string& text, const std::string& what) {
     size_t n = 0;
@@ -86,8 +86,40 @@ TEST(GlSource, SeveralVolumesGetTheSubspaceCodeOfTheirMode) {
     EXPECT_EQ(seq.find("mvrSlotT"), std::string::npos) << "sequential has no transmittance slots";
     EXPECT_NE(wei.find("float w = alpha;"), std::string::npos);
     EXPECT_NE(ext.find("float w = tau;"), std::string::npos);
-    EXPECT_EQ(wei.find("MVR_TAU_MAX"), std::string::npos) << "only extinction needs tau";
-    EXPECT_NE(ext.find("MVR_TAU_MAX"), std::string::npos);
+    // Every program composites optical depths (model.glsl mvrAccumulate), every mixture
+    // slot sums them: no products of (1 - alpha), which round badly for faint samples.
+    for (const std::string* s : {&seq, &wei, &ext}) {
+        EXPECT_NE(s->find("mvrAccumulate("), std::string::npos);
+        EXPECT_EQ(s->find("mvrSlotT[j] *="), std::string::npos);
+        EXPECT_EQ(s->find("mvrVolumes"), std::string::npos) << "few volumes: no generic code";
+    }
+    EXPECT_NE(ext.find("mvrSlotTau[j] += tau;"), std::string::npos);
+}
+
+// Many volumes: one loop over them, the same source size for 7 and for 100.
+TEST(GlSource, GenericProgramDoesNotGrowWithTheVolumes) {
+    for (OverlapMode m :
+         {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction}) {
+        gl::ProgramPlan a = plan_of(7, m, true), b = plan_of(100, m, true);
+        a.generic = b.generic = true;
+        std::string sa = gl::fragment_source(a), sb = gl::fragment_source(b);
+        EXPECT_EQ(sa.size() + 2, sb.size()) << "only MVR_NUM_VOLUMES differs";
+        EXPECT_NE(sb.find("#define MVR_NUM_VOLUMES 100\n"), std::string::npos);
+        EXPECT_EQ(count(sb, "bool mvrClassify"), 1u) << "one generic classifier";
+        EXPECT_EQ(count(sb, "bool mvrClassifyG("), 1u);
+        EXPECT_EQ(count(sb, "uniform sampler2D mvrVolumes;"), 1u);
+        EXPECT_EQ(sb.find("mvrClassify0"), std::string::npos);
+        EXPECT_EQ(sb.find("{{"), std::string::npos);
+        EXPECT_EQ(sb.find("//MVR::"), std::string::npos);
+        EXPECT_LT(sb.size(), 40000u);
+        // One fetch case per grid and per mask page, none per volume.
+        EXPECT_EQ(count(sb, "if (grid == "), 1u);
+        EXPECT_EQ(count(sb, "if (page == "), 1u);
+    }
+    gl::ProgramPlan one = plan_of(1);
+    one.generic = true;
+    EXPECT_EQ(gl::fragment_source(one), gl::fragment_source(plan_of(1)))
+        << "one volume never gets the generic program";
 }
 
 TEST(GlSource, MasksNanChecksAndInterpolationOnlyWhereNeeded) {
@@ -310,6 +342,32 @@ TEST_F(GlTest, SharedGridIsUploadedOnce) {
     r.render_image(context(), vols, s.camera, s.plan.settings);
     EXPECT_EQ(r.counters().grid_uploads, 2);
     EXPECT_EQ(r.counters().compiles, 1) << "same structure, same program";
+}
+
+// The generic program (one loop over the volumes) gives the picture of the per-volume one:
+// the same arithmetic, parameters from a texture instead of uniforms.
+TEST_F(GlTest, GenericProgramMatchesThePerVolumeProgram) {
+    Scene s = phantom(48, 64);
+    std::vector<RenderVolume> vols = s.plan.volumes;
+    vols.back().interpolation = Interpolation::Nearest;
+    vols[1].mask.reset();
+    for (OverlapMode m :
+         {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction}) {
+        RenderSettings st = s.plan.settings;
+        st.overlap = m;
+        gl::GlRenderer a, b;
+        b.set_generic_volume_count(1);
+        Image ia = a.render_image(context(), vols, s.camera, st);
+        Image ib = b.render_image(context(), vols, s.camera, st);
+        EXPECT_FALSE(a.plan().generic);
+        EXPECT_TRUE(b.plan().generic);
+        EXPECT_NE(b.source().find("mvrClassifyG"), std::string::npos);
+        EXPECT_GT(coverage(ia), 0.05);
+        ImageError e = image_error(ib, ia);
+        EXPECT_LT(e.max_abs, 1e-5) << overlap_name(m) << ": " << worst_pixel(ib, ia);
+        a.release(window);
+        b.release(window);
+    }
 }
 
 // Every kind of program the generator makes compiles and links on this GL, and draws.

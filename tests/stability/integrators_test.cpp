@@ -38,7 +38,38 @@ TEST(Integrators, ObservedOrdersMatchWhatTheMethodsPromise) {
 }
 
 TEST(Integrators, AdaptiveErrorFollowsTheTolerance) {
-    for (const auto& c : stability_suite(true)) {
-        if (c.name != "step_tf") continue;
+    // (Below 1e-5 the step scene's reference, first order at the step, is no longer exact
+    // enough to measure against.)
+    const std::vector<double> tols = {1e-2, 1e-3, 1e-4};
+    auto rows = measure_adaptive(tols);
+    std::printf("%s", adaptive_table(rows).c_str());
+    ASSERT_EQ(rows.size(), 2 * tols.size());
+    for (size_t i = 0; i < rows.size(); ++i) {
+        EXPECT_LE(rows[i].error, rows[i].tolerance) << rows[i].tf << " tol " << rows[i].tolerance;
+        if (i % tols.size() > 0) {
+            // A tighter tolerance buys a smaller error with more samples.
+            EXPECT_LT(rows[i].error, rows[i - 1].error) << rows[i].tf << " tol " << rows[i].tolerance;
+            EXPECT_GT(rows[i].samples, rows[i - 1].samples);
+        }
     }
 }
+
+class IntegratorSuite : public ::testing::TestWithParam<Integrator> {};
+
+TEST_P(IntegratorSuite, EveryStabilityCaseStaysDefined) {
+    std::vector<CheckResult> results;
+    for (auto c : stability_suite(true)) {
+        c.settings.integrator = GetParam();
+        c.settings.tolerance = c.tolerance / 2;
+        CheckResult r = check_case_cpu(c);
+        r.backend = std::string("cpu-") + integrator_name(GetParam());
+        EXPECT_EQ(r.non_finite, 0u) << c.name;
+        EXPECT_EQ(r.out_of_range, 0u) << c.name;
+        results.push_back(r);
+    }
+    std::printf("%s", check_table(results).c_str());
+}
+
+INSTANTIATE_TEST_SUITE_P(All, IntegratorSuite,
+                         ::testing::Values(Integrator::Trapezoid, Integrator::Preintegrated, Integrator::Adaptive),
+                         [](const ::testing::TestParamInfo<Integrator>& i) { return std::string(integrator_name(i.param)); });

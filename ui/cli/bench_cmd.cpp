@@ -1,5 +1,7 @@
 // mvr bench: runs the benchmark and writes its CSV, plots and table.
 //   mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]
+//   mvr bench --error-vs-time SCENE [--quick] [--out DIR] [--size WxH]
+//   mvr bench --work-precision [--quick] [--out DIR] [--figures DIR] [--size WxH] [--scene NAME]...
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -10,6 +12,7 @@
 #include "plugin/base/error.h"
 #include "ui/bench/bench.h"
 #include "ui/bench/error_vs_time.h"
+#include "ui/bench/work_precision.h"
 
 namespace mvr {
 
@@ -50,9 +53,57 @@ int cmd_error_vs_time(int argc, char** argv) {
     return 0;
 }
 
+// mvr bench --work-precision: error against run time of every integrator (work_precision.h).
+int cmd_work_precision(int argc, char** argv) {
+    WpOptions o;
+    bool size_given = false;
+    for (int i = 2; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) fail(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--work-precision") {
+        } else if (a == "--quick") {
+            o.quick = true;
+        } else if (a == "--out") {
+            o.out_dir = value();
+        } else if (a == "--figures") {
+            o.figures_dir = value();
+        } else if (a == "--configs") {
+            o.configs_dir = value();
+        } else if (a == "--scene") {
+            o.only.push_back(value());
+        } else if (a == "--no-convergence") {
+            o.convergence = false;
+        } else if (a == "--size") {
+            std::string s = value();
+            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
+                fail("--size must be WxH");
+            size_given = true;
+        } else {
+            fail("unknown option " + a +
+                 " for --work-precision (--quick, --out DIR, --figures DIR, --size WxH, --scene NAME, "
+                 "--configs DIR, --no-convergence)");
+        }
+    }
+    if (o.quick && !size_given) o.width = o.height = 64;
+    std::filesystem::create_directories(o.out_dir);
+    WpReport r = run_work_precision(o, std::cerr);
+    std::vector<std::string> pngs = write_work_precision(r, o);
+    std::string t = r.table() + "\n" + r.summary() + "\n" + r.pre_table() + "\n" + r.tolerance_table();
+    std::fputs(t.c_str(), stdout);
+    std::printf("\nwrote %s/work_precision.csv, preintegration.csv, work_precision.md, work_precision.txt\n",
+                o.out_dir.c_str());
+    for (const auto& p : pngs) std::printf("wrote %s\n", p.c_str());
+    return 0;
+}
+
 int cmd_bench(int argc, char** argv) {
-    for (int i = 2; i < argc; ++i)
+    for (int i = 2; i < argc; ++i) {
         if (std::string(argv[i]) == "--error-vs-time") return cmd_error_vs_time(argc, argv);
+        if (std::string(argv[i]) == "--work-precision") return cmd_work_precision(argc, argv);
+    }
     BenchOptions o;
     for (int i = 2; i < argc; ++i) {
         std::string a = argv[i];

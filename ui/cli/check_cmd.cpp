@@ -24,7 +24,7 @@ int cmd_check(int argc, char** argv) {
         else if (a == "--no-convergence")
             convergence = false;
         else if (a == "--gl")
-            gl = true;  // also the GL backend (not yet robust on every case: see docs)
+            gl = true;  // also every case on the GLSL backend (all pass: tests/stability)
         else
             fail("unknown option " + a + " for mvr check (--quick, --case NAME, --gl, --no-convergence)");
     }

@@ -43,6 +43,22 @@ bool check_cases_gl(const std::vector<StabilityCase>& cases, std::vector<CheckRe
             continue;
         }
         score(im, expected_image(c), c, r);
+        if (c.check_order_independence) {
+            // As check_case_cpu: the volumes in reverse order must give the same picture.
+            std::vector<RenderVolume> rev(c.volumes.rbegin(), c.volumes.rend());
+            try {
+                double d = image_error(renderer.render_image(gwin, rev, c.camera, c.settings), im).max_abs;
+                if (d > 1e-5) {
+                    r.passed = false;
+                    char buf[96];
+                    std::snprintf(buf, sizeof buf, "order dependent: %.2g", d);
+                    r.note = buf;
+                }
+            } catch (const std::exception& e) {
+                r.passed = false;
+                r.note = e.what();
+            }
+        }
         out.push_back(r);
     }
     renderer.release(win);

@@ -37,6 +37,7 @@ const char* kUsage =
     "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
     "             [--sample-distance MM] [--subspace K] [--threads N] [--reference]\n"
     "             [--stats] [--backend cpu|gl|auto]\n"
+    "             [--integrator exponential|preintegrated|trapezoid|adaptive] [--tolerance E]\n"
     "  mvr plan [SCENE] [--size WxH]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
@@ -65,7 +66,8 @@ struct Args {
 
 Args parse_args(int argc, char** argv) {
     static const std::vector<std::string> with_value = {
-        "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend"};
+        "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend",
+        "--integrator", "--tolerance"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
                                                    "--no-noise", "--help", "-h"};
     Args a;
@@ -125,6 +127,13 @@ void apply_render_options(const Args& a, SceneDesc& d) {
             fail("--subspace must be 1..4096");
     }
     if (const auto* t = a.opt("--threads")) d.render.threads = to_int(*t, "--threads");
+    if (const auto* i = a.opt("--integrator"))
+        if (!parse_integrator(*i, &d.render.integrator))
+            fail("--integrator must be exponential, preintegrated, trapezoid or adaptive, got \"" + *i + "\"");
+    if (const auto* t = a.opt("--tolerance")) {
+        d.render.tolerance = to_double(*t, "--tolerance");
+        if (!(d.render.tolerance > 0 && d.render.tolerance < 1)) fail("--tolerance must be in (0, 1)");
+    }
 }
 
 std::string scene_arg(const Args& a) {
@@ -158,9 +167,16 @@ int cmd_render(const Args& a) {
     const std::string backend =
         a.flag("--reference") ? "cpu" : cli::choose_backend(be ? *be : s.desc.backend, &note);
     if (!note.empty()) std::fprintf(stderr, "mvr: %s\n", note.c_str());
+    std::string used = backend;
+    if (backend == "gl" && (s.plan.settings.integrator == Integrator::Trapezoid ||
+                            s.plan.settings.integrator == Integrator::Adaptive)) {
+        std::fprintf(stderr, "mvr: the GL backend has no %s integrator; rendering on the CPU\n",
+                     integrator_name(s.plan.settings.integrator));
+        used = "cpu";
+    }
     if (a.flag("--reference")) {
         im = render_reference(s.plan.volumes, s.camera, s.plan.settings);
-    } else if (backend == "gl") {
+    } else if (used == "gl") {
         im = cli::render_scene_gl(s, a.flag("--stats") ? &gl_stats : nullptr);
     } else {
         im = render_scene(s, &stats, [&](double f) { bar.update("render", f); });
@@ -172,7 +188,7 @@ int cmd_render(const Args& a) {
     std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
                 im.height);
     if (a.flag("--stats") && !a.flag("--reference"))
-        std::printf("%s\n", backend == "gl" ? gl_stats.c_str() : stats.str().c_str());
+        std::printf("%s\n", used == "gl" ? gl_stats.c_str() : stats.str().c_str());
     return 0;
 }
 

@@ -58,7 +58,66 @@ double slope(const std::vector<double>& x, const std::vector<double>& y) {
     return d > 0 ? (n * sxy - sx * sy) / d : 0.0;
 }
 
+Image convergence_reference(const std::vector<RenderVolume>& vols, const Camera& cam, bool step,
+                            double finest) {
+    RenderSettings base;
+    base.width = base.height = 8;
+    base.termination = 1.0;
+    base.threads = 1;
+    base.sample_distance = finest;
+    ReferenceSettings ref;
+    // The reference is itself first order at the step: 1/1024 of the finest step keeps
+    // its error (sigma ds_ref / 2 per crossing) below 1e-5.
+    ref.refine = step ? 1024 : 64;
+    return render_reference(vols, cam, base, ref);
+}
+
 }  // namespace
+
+std::vector<RenderVolume> convergence_scene(bool step, Camera* camera) {
+    if (camera) *camera = convergence_camera();
+    return {convergence_volume(step)};
+}
+
+std::vector<ToleranceRow> measure_adaptive(const std::vector<double>& tolerances) {
+    std::vector<ToleranceRow> out;
+    const Camera cam = convergence_camera();
+    for (bool step : {false, true}) {
+        std::vector<RenderVolume> vols = {convergence_volume(step)};
+        const Image expected = convergence_reference(vols, cam, step, 0.125);
+        for (double tol : tolerances) {
+            RenderSettings st;
+            st.width = st.height = 8;
+            st.termination = 1.0;
+            st.threads = 1;
+            st.sample_distance = 1.0;
+            st.integrator = Integrator::Adaptive;
+            st.tolerance = tol;
+            RenderStats stats;
+            auto t0 = std::chrono::steady_clock::now();
+            Image im = render_cpu(vols, cam, st, &stats);
+            ToleranceRow r;
+            r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            r.tf = step ? "step" : "smooth";
+            r.tolerance = tol;
+            r.error = image_error(im, expected).max_abs;
+            r.samples = stats.samples;
+            out.push_back(r);
+        }
+    }
+    return out;
+}
+
+std::string adaptive_table(const std::vector<ToleranceRow>& rows) {
+    std::string s = "tf      tolerance   max error   samples/ray\n";
+    char buf[160];
+    for (const auto& r : rows) {
+        std::snprintf(buf, sizeof buf, "%-7s %9.1e   %9.3e   %8.1f\n", r.tf.c_str(), r.tolerance, r.error,
+                      r.samples / 64.0);
+        s += buf;
+    }
+    return s;
+}
 
 std::vector<ConvergenceCurve> measure_convergence() {
     const std::vector<double> steps = {1.0, 0.5, 0.25, 0.125};
@@ -70,12 +129,7 @@ std::vector<ConvergenceCurve> measure_convergence() {
         base.width = base.height = 8;
         base.termination = 1.0;
         base.threads = 1;
-        base.sample_distance = steps.back();
-        ReferenceSettings ref;
-        // The reference is itself first order at the step: 1/1024 of the finest step keeps
-        // its error (sigma ds_ref / 2 per crossing) below 1e-5.
-        ref.refine = step ? 1024 : 64;
-        const Image expected = render_reference(vols, cam, base, ref);
+        const Image expected = convergence_reference(vols, cam, step, steps.back());
         for (Integrator in : {Integrator::Exponential, Integrator::Trapezoid, Integrator::Preintegrated}) {
             ConvergenceCurve c;
             c.tf = step ? "step" : "smooth";

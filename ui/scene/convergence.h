@@ -38,4 +38,17 @@ struct ConvergenceCurve {
 std::vector<ConvergenceCurve> measure_convergence();
 std::string convergence_table(const std::vector<ConvergenceCurve>& curves);
 
+// The two convergence scenes (step = the step TF) and their camera, for other measurements.
+std::vector<RenderVolume> convergence_scene(bool step, Camera* camera);
+
+// The adaptive integrator on the two scenes: for each requested tolerance, the max abs error
+// against the reference, the render time and the samples taken.
+struct ToleranceRow {
+    std::string tf;
+    double tolerance = 0, error = 0, seconds = 0;
+    uint64_t samples = 0;
+};
+std::vector<ToleranceRow> measure_adaptive(const std::vector<double>& tolerances);
+std::string adaptive_table(const std::vector<ToleranceRow>& rows);
+
 }  // namespace mvr

@@ -252,6 +252,18 @@ void parse_render(const Value& v, const std::string& file, SceneDesc& s) {
     st.termination = r.number("termination", st.termination);
     if (!(st.termination > 0 && st.termination <= 1))
         r.error(v, "\"termination\" must be in (0, 1]");
+    if (const Value* in = r.get("integrator")) {
+        if (!parse_integrator(json::as_string(*in, file, "\"integrator\""), &st.integrator))
+            r.error(*in, "unknown integrator \"" + in->string +
+                             "\" (exponential, preintegrated, trapezoid, adaptive)");
+    }
+    if (r.has("tolerance")) {
+        st.tolerance = r.number("tolerance", st.tolerance);
+        if (!(st.tolerance > 0 && st.tolerance < 1)) r.error(*v.find("tolerance"), "\"tolerance\" must be in (0, 1)");
+    }
+    st.preintegration_size = r.integer("preintegration_size", st.preintegration_size);
+    if (st.preintegration_size < 2 || st.preintegration_size > 4096)
+        r.error(v, "\"preintegration_size\" must be 2..4096");
     st.threads = r.integer("threads", 0);
     st.lut_size = r.integer("lut_size", st.lut_size);
     if (st.lut_size < 2 || st.lut_size > (1 << 20)) r.error(v, "\"lut_size\" must be 2..1048576");
@@ -289,6 +301,7 @@ TissueDesc parse_tissue(const Value& v, const std::string& file, const std::stri
     }
     if (const Value* tr = r.get("transform")) t.transform = parse_transform(*tr, file);
     t.visible = r.boolean("visible", true);
+    t.preintegrated = r.boolean("preintegrated", false);
     std::string interp = r.string("interpolation", "linear");
     if (interp == "linear")
         t.interpolation = Interpolation::Linear;
@@ -459,6 +472,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
     scene.desc = desc;
     RenderPlan& plan = scene.plan;
     plan.settings = desc.render;
+    plan.backend = desc.backend;
     auto report = [&](const std::string& stage, double f) {
         if (progress) progress(stage, f);
     };
@@ -592,6 +606,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
             v.grid = ct;
             v.tf = t.tf;
             v.interpolation = t.interpolation;
+            v.preintegrated = t.preintegrated;
             if (!t.labels.empty()) {
                 const TissueSplit& s = split.tissues[ri++];
                 e.label_voxels = s.voxels;
@@ -724,10 +739,32 @@ std::string RenderPlan::str() const {
     s += "\n";
     std::snprintf(buf, sizeof buf,
                   "render: %dx%d, sample distance %.4g mm, K %d, overlap %s, termination %.3g, "
-                  "backend cpu\n",
+                  "backend %s\n",
                   settings.width, settings.height, settings.sample_distance,
-                  settings.subspace_length, overlap_name(settings.overlap), settings.termination);
+                  settings.subspace_length, overlap_name(settings.overlap), settings.termination,
+                  backend.c_str());
     s += buf;
+    std::string pre;
+    for (const auto& v : volumes)
+        if (v.preintegrated || settings.integrator == Integrator::Preintegrated)
+            pre += (pre.empty() ? "" : ", ") + v.name;
+    if (settings.integrator == Integrator::Adaptive) {
+        std::snprintf(buf, sizeof buf,
+                      "integrator: adaptive, tolerance %.3g (steps between %.3g mm and 4x the sample "
+                      "distance, never more than a voxel)%s\n",
+                      settings.tolerance, settings.sample_distance / 256, backend == "cpu" ? "" :
+                      "; the GL backend has no adaptive integrator: scenes that ask for it render on the CPU");
+        s += buf;
+    } else {
+        s += std::string("integrator: ") + integrator_name(settings.integrator == Integrator::Preintegrated
+                                                                 ? Integrator::Exponential
+                                                                 : settings.integrator);
+        if (!pre.empty())
+            s += "; pre-integrated (" + std::to_string(settings.preintegration_size) + "^2 table): " + pre;
+        else
+            s += "; no volume pre-integrated: no tables built, no shader code for it";
+        s += "\n";
+    }
     return s;
 }
 

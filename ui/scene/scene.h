@@ -41,6 +41,7 @@ struct TissueDesc {
     TransformDesc transform;
     bool visible = true;
     Interpolation interpolation = Interpolation::Linear;
+    bool preintegrated = false;  // pre-integrated transfer function for this tissue
 };
 
 struct CubesDesc {
@@ -113,6 +114,7 @@ struct RenderPlan {
     size_t ct_bytes = 0, label_bytes = 0, mask_bytes = 0, table_bytes = 0;
     std::string ct_description;
     RenderSettings settings;
+    std::string backend = "cpu";  // the config's render.backend
     std::string str() const;  // the `mvr plan` report
 };
 

@@ -20,6 +20,7 @@
 
 #include "plugin/base/error.h"
 #include "plugin/vtk/gl/mask_atlas.h"
+#include "transfer_functions/preintegration.h"
 
 namespace mvr::gl {
 
@@ -27,7 +28,8 @@ std::string GlCounters::str() const {
     return std::to_string(compiles) + " program(s) compiled, " + std::to_string(cache_hits) +
            " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
            std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
-           " table upload(s), " + std::to_string(draws) + " draw(s)";
+           " table upload(s), " + std::to_string(preintegration_builds) +
+           " pre-integration table build(s), " + std::to_string(draws) + " draw(s)";
 }
 
 namespace {
@@ -109,6 +111,31 @@ uint64_t table_key(const RenderVolume& v, const RenderSettings& st) {
     return h.h;
 }
 
+// What a pre-integration table depends on: the TF (not the grid's rescale: the table is over
+// rescaled scalars), the step and the entries per axis.
+uint64_t preintegration_key(const RenderVolume& v, const RenderSettings& st) {
+    Hasher h;
+    for (const auto& c : v.tf.color) {
+        h.num(c.x);
+        h.num(c.r);
+        h.num(c.g);
+        h.num(c.b);
+    }
+    h.num(-1);
+    for (const auto& o : v.tf.opacity) {
+        h.num(o.x);
+        h.num(o.a);
+    }
+    h.num(v.tf.unit_distance);
+    h.num(st.sample_distance);
+    h.num(st.preintegration_size);
+    return h.h;
+}
+
+bool is_preintegrated(const RenderVolume& v, const RenderSettings& st) {
+    return v.preintegrated || st.integrator == Integrator::Preintegrated;
+}
+
 void col_major(const Mat4& m, float out[16]) {
     for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) out[c * 4 + r] = static_cast<float>(m(r, c));
@@ -136,13 +163,21 @@ unsigned gl_internal_format(TexelFormat f) {
 
 // Per-volume uniform values, computed in prepare() (double precision), set in draw().
 struct VolumeParams {
-    float world_to_index[16];
+    Mat4 world_to_index;  // double: the rays' reference point is mapped on the host
+    float index_mat[9];   // its linear part, column-major
     float lo[3], hi[3];
     float lut[4];
     int rows[2];
     float unit = 1;
+    int grid = 0, page = -1;
+    bool linear = true;
     bool mask = false;
-    float mask_lo[3], mask_max[3], mask_offset[3];
+    float mask_lo[3] = {0, 0, 0}, mask_max[3] = {0, 0, 0}, mask_offset[3] = {0, 0, 0};
+    // Pre-integrated volumes: the table in the atlas (x0, y0, n), the TF range with the
+    // extinctions outside it, the colours outside it, stored -> rescaled.
+    bool pre = false;
+    float pre_table[4] = {0, 0, 1, 0}, pre_range[4] = {0, 0, 0, 0};
+    float pre_lo[3] = {0, 0, 0}, pre_hi[3] = {0, 0, 0}, rescale[2] = {1, 0};
 };
 
 std::string uname(const char* base, size_t i) { return base + std::to_string(i); }
@@ -179,6 +214,18 @@ struct GlRenderer::Impl {
     vtkSmartPointer<vtkTextureObject> table_tex;
     int table_width = 1;
 
+    // Pre-integration tables (distinct by key) packed side by side into one texture.
+    struct PreTable {
+        uint64_t key = 0;
+        std::shared_ptr<const PreintegrationTable> table;
+        int x0 = 0, y0 = 0;
+    };
+    std::vector<uint64_t> pre_keys;  // per prepared volume; 0: not pre-integrated
+    std::vector<PreTable> pre_tables;
+    std::vector<int> pre_index;  // per prepared volume: its entry in pre_tables, or -1
+    vtkSmartPointer<vtkTextureObject> pre_tex;
+    int pre_size[2] = {1, 1};
+
     std::unordered_map<uint64_t, Program> programs;
     Program* program = nullptr;
     ProgramPlan plan;
@@ -186,8 +233,12 @@ struct GlRenderer::Impl {
     std::string source;
 
     std::vector<VolumeParams> params;
+    Vec3 scene_lo, scene_hi;  // world bounds of the prepared volumes
     RenderSettings settings;
     vtkSmartPointer<vtkTextureObject> no_depth;  // 1x1 stand-in when a view has no depth
+    // Generic programs: the volumes' parameters, a row per volume (generic.glsl).
+    vtkSmartPointer<vtkTextureObject> volume_tex;
+    int generic_count = kGenericVolumeCount;
     GlCounters counters;
 
     void release_data(vtkWindow* win);
@@ -196,6 +247,8 @@ struct GlRenderer::Impl {
     void upload_grid(GridTex& g);
     void update_masks(const std::vector<const RenderVolume*>& vols);
     void update_tables(const std::vector<const RenderVolume*>& vols, const RenderSettings& st);
+    void update_preintegration(const std::vector<const RenderVolume*>& vols,
+                               const RenderSettings& st);
     void select_program();
 };
 
@@ -214,6 +267,11 @@ void GlRenderer::Impl::release_data(vtkWindow* win) {
     table_keys.clear();
     tables.clear();
     table_rows.clear();
+    if (pre_tex && win) pre_tex->ReleaseGraphicsResources(win);
+    pre_tex = nullptr;
+    pre_keys.clear();
+    pre_tables.clear();
+    pre_index.clear();
 }
 
 void GlRenderer::Impl::release_all(vtkWindow* win) {
@@ -226,6 +284,8 @@ void GlRenderer::Impl::release_all(vtkWindow* win) {
     source.clear();
     if (no_depth && win) no_depth->ReleaseGraphicsResources(win);
     no_depth = nullptr;
+    if (volume_tex && win) volume_tex->ReleaseGraphicsResources(win);
+    volume_tex = nullptr;
     context = nullptr;
 }
 
@@ -393,6 +453,92 @@ void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vol
     ++counters.table_uploads;
 }
 
+void GlRenderer::Impl::update_preintegration(const std::vector<const RenderVolume*>& vols,
+                                             const RenderSettings& st) {
+    std::vector<uint64_t> keys;
+    bool any = false;
+    for (const RenderVolume* v : vols) {
+        bool pre = is_preintegrated(*v, st);
+        keys.push_back(pre ? preintegration_key(*v, st) | 1 : 0);
+        any |= pre;
+    }
+    if (keys == pre_keys && (pre_tex || !any)) return;
+    // Distinct tables; the ones already built are kept (a TF edit rebuilds only its table).
+    std::vector<PreTable> old = std::move(pre_tables);
+    pre_tables.clear();
+    pre_index.assign(vols.size(), -1);
+    for (size_t i = 0; i < vols.size(); ++i) {
+        if (!keys[i]) continue;
+        int found = -1;
+        for (size_t t = 0; t < pre_tables.size(); ++t)
+            if (pre_tables[t].key == keys[i]) found = static_cast<int>(t);
+        if (found < 0) {
+            PreTable pt;
+            pt.key = keys[i];
+            for (const PreTable& o : old)
+                if (o.key == keys[i]) pt.table = o.table;
+            if (!pt.table) {
+                pt.table = std::make_shared<PreintegrationTable>(build_preintegration_table(
+                    vols[i]->tf, st.sample_distance, st.preintegration_size));
+                ++counters.preintegration_builds;
+            }
+            found = static_cast<int>(pre_tables.size());
+            pre_tables.push_back(pt);
+        }
+        pre_index[i] = found;
+    }
+    pre_keys = std::move(keys);
+    if (pre_tables.empty()) {
+        if (pre_tex) pre_tex->ReleaseGraphicsResources(context);
+        pre_tex = nullptr;
+        return;
+    }
+    // Shelves: tables left to right, a new row of tables where the texture width ends.
+    const int max2d = vtkTextureObject::GetMaximumTextureSize(context);
+    int x = 0, y = 0, row = 0, width = 1;
+    for (PreTable& pt : pre_tables) {
+        const int n = pt.table->n;
+        if (n > max2d) fail("GL backend: a pre-integration table is larger than the texture size");
+        if (x + n > max2d) {
+            y += row;
+            x = row = 0;
+        }
+        pt.x0 = x;
+        pt.y0 = y;
+        x += n;
+        row = std::max(row, n);
+        width = std::max(width, x);
+    }
+    const int height = y + row;
+    if (height > max2d)
+        fail("GL backend: the pre-integration tables exceed the texture size (fewer distinct "
+             "transfer functions or a smaller preintegration_size)");
+    std::vector<float> texels(static_cast<size_t>(width) * height * 4, 0.0f);
+    for (const PreTable& pt : pre_tables) {
+        const int n = pt.table->n;
+        for (int i = 0; i < n; ++i)
+            std::copy(pt.table->e.begin() + static_cast<size_t>(i) * n * 4,
+                      pt.table->e.begin() + static_cast<size_t>(i + 1) * n * 4,
+                      texels.begin() + (static_cast<size_t>(pt.y0 + i) * width + pt.x0) * 4);
+    }
+    if (!pre_tex) {
+        pre_tex = vtkSmartPointer<vtkTextureObject>::New();
+        pre_tex->SetContext(context);
+        pre_tex->SetInternalFormat(GL_RGBA32F);
+        pre_tex->SetFormat(GL_RGBA);
+        pre_tex->SetDataType(GL_FLOAT);
+        pre_tex->SetMinificationFilter(vtkTextureObject::Linear);
+        pre_tex->SetMagnificationFilter(vtkTextureObject::Linear);
+        pre_tex->SetWrapS(vtkTextureObject::ClampToEdge);
+        pre_tex->SetWrapT(vtkTextureObject::ClampToEdge);
+    }
+    if (!pre_tex->Create2DFromRaw(width, height, 4, VTK_FLOAT, texels.data()))
+        fail("GL backend: could not write the pre-integration tables");
+    pre_size[0] = width;
+    pre_size[1] = height;
+    ++counters.table_uploads;
+}
+
 void GlRenderer::Impl::select_program() {
     std::string src = fragment_source(plan);
     uint64_t key = source_hash(src);
@@ -443,6 +589,9 @@ void GlRenderer::set_mask_bits(int bits) {
 
 int GlRenderer::mask_bits() const { return impl_->mask_bits; }
 
+void GlRenderer::set_generic_volume_count(int n) { impl_->generic_count = std::max(1, n); }
+int GlRenderer::generic_volume_count() const { return impl_->generic_count; }
+
 void GlRenderer::invalidate() { impl_->release_data(impl_->window); }
 
 void GlRenderer::release(vtkWindow* win) {
@@ -475,8 +624,8 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
     GLint units = 16;
     glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
     auto check_units = [&](size_t grids, size_t pages) {
-        if (static_cast<GLint>(grids + pages + 2) > units)
-            fail("GL backend: the scene needs " + std::to_string(grids + pages + 2) +
+        if (static_cast<GLint>(grids + pages + 4) > units)
+            fail("GL backend: the scene needs " + std::to_string(grids + pages + 4) +
                  " texture units, this GL has " + std::to_string(units) +
                  " (distinct CT grids each take one)");
     };
@@ -521,14 +670,18 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
     }
     m.update_masks(vols);
     m.update_tables(vols, st);
+    m.update_preintegration(vols, st);
     plan.mask_pages = static_cast<int>(m.pages.size());
     plan.table_wrap = false;
     for (const Table& t : m.tables) plan.table_wrap |= t.n > m.table_width;
     check_units(plan.grids.size(), m.pages.size());
     plan.subspace_length = st.subspace_length;
     plan.overlap = st.overlap;
+    plan.generic = static_cast<int>(vols.size()) > m.generic_count;
 
     size_t mask_i = 0;
+    m.scene_lo = {INFINITY, INFINITY, INFINITY};
+    m.scene_hi = {-INFINITY, -INFINITY, -INFINITY};
     for (size_t i = 0; i < vols.size(); ++i) {
         const RenderVolume& v = *vols[i];
         VolumePlan vp;
@@ -539,7 +692,15 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         bool ok = true;
         Mat4 w2i = inverse(v.index_to_world(), &ok);
         if (!ok) fail("GL backend: volume \"" + v.name + "\" has a singular transform");
-        col_major(w2i, p.world_to_index);
+        p.world_to_index = w2i;
+        for (int c = 0; c < 3; ++c)
+            for (int r = 0; r < 3; ++r) p.index_mat[c * 3 + r] = static_cast<float>(w2i(r, c));
+        Vec3 wlo, whi;
+        v.world_bounds(&wlo, &whi);
+        for (int a = 0; a < 3; ++a) {
+            m.scene_lo[a] = std::min(m.scene_lo[a], wlo[a]);
+            m.scene_hi[a] = std::max(m.scene_hi[a], whi[a]);
+        }
         double lo[3], hi[3];
         v.index_bounds(lo, hi);
         to_float3(lo, p.lo);
@@ -552,9 +713,31 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         p.rows[0] = m.table_rows[i][0];
         p.rows[1] = m.table_rows[i][1];
         p.unit = static_cast<float>(v.tf.unit_distance);
+        p.grid = vp.grid;
+        p.linear = vp.linear;
+        if (m.pre_index[i] >= 0) {
+            const Impl::PreTable& pt = m.pre_tables[m.pre_index[i]];
+            const PreintegrationTable& t = *pt.table;
+            vp.preintegrated = p.pre = true;
+            p.pre_table[0] = static_cast<float>(pt.x0);
+            p.pre_table[1] = static_cast<float>(pt.y0);
+            p.pre_table[2] = static_cast<float>(t.n);
+            p.pre_table[3] = 1;
+            p.pre_range[0] = static_cast<float>(t.lo);
+            p.pre_range[1] = static_cast<float>(t.hi);
+            p.pre_range[2] = static_cast<float>(t.sigma_lo);
+            p.pre_range[3] = static_cast<float>(t.sigma_hi);
+            const double clo[3] = {t.color_lo.r, t.color_lo.g, t.color_lo.b};
+            const double chi[3] = {t.color_hi.r, t.color_hi.g, t.color_hi.b};
+            to_float3(clo, p.pre_lo);
+            to_float3(chi, p.pre_hi);
+            p.rescale[0] = static_cast<float>(v.grid->rescale_slope);
+            p.rescale[1] = static_cast<float>(v.grid->rescale_intercept);
+        }
         if (v.mask) {
             const AtlasPlacement& pl = m.atlas.placements[mask_i++];
             vp.mask_page = pl.page;
+            p.page = pl.page;
             p.mask = true;
             auto cs = v.crop.size();
             for (int a = 0; a < 3; ++a) {
@@ -599,7 +782,14 @@ void GlRenderer::draw(const GlView& view) {
     double half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
     double half_w = half_h * aspect;
     auto v3 = [](Vec3 v) { return std::array<float, 3>{float(v.x), float(v.y), float(v.z)}; };
-    prog->SetUniform3f("mvrCamPos", v3(cam.position).data());
+    // The reference sample (raycast_fs.glsl): k_ref = the last sample before the scene's
+    // centre along the view, t_ref = k_ref ds in double. The shader counts t and k from it.
+    const double ds = m.settings.sample_distance;
+    Vec3 centre = (m.scene_lo + m.scene_hi) * 0.5;
+    double along = dot(centre - cam.position, fwd);
+    const double t_ref = along > 0 && std::isfinite(along) ? std::floor(along / ds) * ds : 0.0;
+    const Vec3 ref = cam.position + fwd * t_ref;
+    prog->SetUniformf("mvrTRef", static_cast<float>(t_ref));
     prog->SetUniform3f("mvrCamForward", v3(fwd).data());
     prog->SetUniform3f("mvrCamRight", v3(right * half_w).data());
     prog->SetUniform3f("mvrCamUp", v3(up * half_h).data());
@@ -607,7 +797,8 @@ void GlRenderer::draw(const GlView& view) {
     const float vs[2] = {float(view.size[0]), float(view.size[1])};
     prog->SetUniform2f("mvrViewportSize", vs);
     prog->SetUniformf("mvrDs", static_cast<float>(m.settings.sample_distance));
-    prog->SetUniformf("mvrTermination", static_cast<float>(m.settings.termination));
+    const double term = m.settings.termination;
+    prog->SetUniformf("mvrTauStop", term >= 1.0 ? 1e30f : static_cast<float>(-std::log1p(-std::max(0.0, term))));
 
     // Textures: grids, mask pages, tables, depth; each on its own unit.
     std::vector<vtkTextureObject*> active;
@@ -631,6 +822,11 @@ void GlRenderer::draw(const GlView& view) {
         prog->SetUniform3f(uname("mvrMaskPageInvSize", p).c_str(), inv);
     }
     bind(m.table_tex, "mvrTables");
+    if (m.plan.preintegration() && m.pre_tex) {
+        bind(m.pre_tex, "mvrPreTables");
+        const float inv[2] = {1.0f / m.pre_size[0], 1.0f / m.pre_size[1]};
+        prog->SetUniform2f("mvrPreInvSize", inv);
+    }
     prog->SetUniformi("mvrTableWidth", m.table_width);
     vtkTextureObject* depth = view.depth;
     if (!depth) {
@@ -647,21 +843,85 @@ void GlRenderer::draw(const GlView& view) {
     bind(depth, "mvrDepth");
     prog->SetUniformi("mvrUseDepth", view.depth ? 1 : 0);
     float ndc[16];
-    col_major(view.ndc_to_world, ndc);
-    prog->SetUniformMatrix4x4("mvrNdcToWorld", ndc);
+    col_major(Mat4::translate(cam.position * -1.0) * view.ndc_to_world, ndc);
+    prog->SetUniformMatrix4x4("mvrNdcToCamera", ndc);
 
-    for (size_t i = 0; i < m.params.size(); ++i) {
-        VolumeParams& p = m.params[i];
-        prog->SetUniformMatrix4x4(uname("mvrWorldToIndex", i).c_str(), p.world_to_index);
-        prog->SetUniform3f(uname("mvrBoxLo", i).c_str(), p.lo);
-        prog->SetUniform3f(uname("mvrBoxHi", i).c_str(), p.hi);
-        prog->SetUniform4f(uname("mvrLut", i).c_str(), p.lut);
-        prog->SetUniform2i(uname("mvrLutRows", i).c_str(), p.rows);
-        prog->SetUniformf(uname("mvrUnit", i).c_str(), p.unit);
-        if (p.mask) {
-            prog->SetUniform3f(uname("mvrMaskLo", i).c_str(), p.mask_lo);
-            prog->SetUniform3f(uname("mvrMaskMax", i).c_str(), p.mask_max);
-            prog->SetUniform3f(uname("mvrMaskOffset", i).c_str(), p.mask_offset);
+    if (m.plan.is_generic()) {
+        // A row of kVolumeTexels RGBA texels per volume (layout: shaders/generic.glsl). The
+        // reference point moves with the camera, so the rows are written every frame (a few
+        // kilobytes for 100 volumes).
+        constexpr int kVolumeTexels = 14;
+        const int n = static_cast<int>(m.params.size());
+        std::vector<float> rows(static_cast<size_t>(n) * kVolumeTexels * 4, 0.0f);
+        for (int i = 0; i < n; ++i) {
+            const VolumeParams& p = m.params[i];
+            float* r = &rows[static_cast<size_t>(i) * kVolumeTexels * 4];
+            Vec3 o = p.world_to_index.point(ref);
+            for (int c = 0; c < 3; ++c) {
+                for (int k = 0; k < 3; ++k) r[c * 4 + k] = p.index_mat[c * 3 + k];
+                r[c * 4 + 3] = static_cast<float>(o[c]);
+            }
+            for (int a = 0; a < 3; ++a) {
+                r[12 + a] = p.lo[a];
+                r[16 + a] = p.hi[a];
+                r[20 + a] = p.lut[a];
+                r[28 + a] = p.mask_lo[a];
+                r[32 + a] = p.mask_max[a];
+                r[36 + a] = p.mask_offset[a];
+            }
+            r[15] = p.unit;
+            r[19] = static_cast<float>(p.grid);
+            r[23] = p.linear ? 1.0f : 0.0f;
+            r[24] = static_cast<float>(p.rows[0]);
+            r[25] = static_cast<float>(p.rows[1]);
+            r[26] = p.mask ? static_cast<float>(p.page) : -1.0f;
+            for (int a = 0; a < 4; ++a) {
+                r[40 + a] = p.pre_table[a];
+                r[44 + a] = p.pre_range[a];
+            }
+            for (int a = 0; a < 3; ++a) {
+                r[48 + a] = p.pre_lo[a];
+                r[52 + a] = p.pre_hi[a];
+            }
+            r[51] = p.rescale[0];
+            r[55] = p.rescale[1];
+        }
+        if (!m.volume_tex) {
+            m.volume_tex = vtkSmartPointer<vtkTextureObject>::New();
+            m.volume_tex->SetContext(win);
+            m.volume_tex->SetInternalFormat(GL_RGBA32F);
+            m.volume_tex->SetFormat(GL_RGBA);
+            m.volume_tex->SetDataType(GL_FLOAT);
+            m.volume_tex->SetMinificationFilter(vtkTextureObject::Nearest);
+            m.volume_tex->SetMagnificationFilter(vtkTextureObject::Nearest);
+            m.volume_tex->SetWrapS(vtkTextureObject::ClampToEdge);
+            m.volume_tex->SetWrapT(vtkTextureObject::ClampToEdge);
+        }
+        if (!m.volume_tex->Create2DFromRaw(kVolumeTexels, n, 4, VTK_FLOAT, rows.data()))
+            fail("GL backend: could not write the volume parameters");
+        bind(m.volume_tex, "mvrVolumes");
+    } else {
+        for (size_t i = 0; i < m.params.size(); ++i) {
+            VolumeParams& p = m.params[i];
+            prog->SetUniformMatrix3x3(uname("mvrIndexMat", i).c_str(), p.index_mat);
+            prog->SetUniform3f(uname("mvrRayO", i).c_str(), v3(p.world_to_index.point(ref)).data());
+            prog->SetUniform3f(uname("mvrBoxLo", i).c_str(), p.lo);
+            prog->SetUniform3f(uname("mvrBoxHi", i).c_str(), p.hi);
+            prog->SetUniform4f(uname("mvrLut", i).c_str(), p.lut);
+            prog->SetUniform2i(uname("mvrLutRows", i).c_str(), p.rows);
+            prog->SetUniformf(uname("mvrUnit", i).c_str(), p.unit);
+            if (p.pre) {
+                prog->SetUniform4f(uname("mvrPreTable", i).c_str(), p.pre_table);
+                prog->SetUniform4f(uname("mvrPreRange", i).c_str(), p.pre_range);
+                prog->SetUniform3f(uname("mvrPreColorLo", i).c_str(), p.pre_lo);
+                prog->SetUniform3f(uname("mvrPreColorHi", i).c_str(), p.pre_hi);
+                prog->SetUniform2f(uname("mvrRescale", i).c_str(), p.rescale);
+            }
+            if (p.mask) {
+                prog->SetUniform3f(uname("mvrMaskLo", i).c_str(), p.mask_lo);
+                prog->SetUniform3f(uname("mvrMaskMax", i).c_str(), p.mask_max);
+                prog->SetUniform3f(uname("mvrMaskOffset", i).c_str(), p.mask_offset);
+            }
         }
     }
 

@@ -50,6 +50,7 @@ struct GlCounters {
     int grid_uploads = 0;   // CT grids uploaded
     int mask_uploads = 0;   // mask atlases built
     int table_uploads = 0;  // transfer-function table textures written
+    int preintegration_builds = 0;  // pre-integration tables computed (TF, step or size changed)
     int draws = 0;
     std::string str() const;
 };
@@ -86,6 +87,11 @@ class GlRenderer {
     // filtered mask fraction to 1/255). Takes effect at the next prepare().
     void set_mask_bits(int bits);
     int mask_bits() const;
+    // Scenes of more visible volumes than this get the generic program (one loop over the
+    // volumes, shader_source.h); default kGenericVolumeCount. Takes effect at the next
+    // prepare(); tests set 1 to run small scenes through the generic program.
+    void set_generic_volume_count(int n);
+    int generic_volume_count() const;
     void release(vtkWindow* win);  // free every GL resource (the window is going away)
 
   private:

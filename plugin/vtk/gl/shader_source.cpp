@@ -69,14 +69,23 @@ bool ProgramPlan::operator==(const ProgramPlan& o) const {
     if (grids != o.grids || mask_pages != o.mask_pages || volumes != o.volumes ||
         table_wrap != o.table_wrap)
         return false;
-    if (multi() && (subspace_length != o.subspace_length || overlap != o.overlap)) return false;
+    if (multi() && (subspace_length != o.subspace_length || overlap != o.overlap ||
+                    generic != o.generic))
+        return false;
     return true;
+}
+
+bool ProgramPlan::preintegration() const {
+    for (const auto& v : volumes)
+        if (v.preintegrated) return true;
+    return false;
 }
 
 std::string ProgramPlan::str() const {
     std::string s = "GLSL program: " + std::to_string(volumes.size()) + " volume(s)";
     if (multi())
-        s += ", K " + std::to_string(subspace_length) + ", overlap " + overlap_name(overlap);
+        s += ", K " + std::to_string(subspace_length) + ", overlap " + overlap_name(overlap) +
+             (generic ? ", generic (one loop over the volumes)" : "");
     else
         s += " (no sample array, no overlap code)";
     s += "\n";
@@ -90,7 +99,7 @@ std::string ProgramPlan::str() const {
         s += "  volume " + std::to_string(v) + " \"" + p.name + "\": grid " +
              std::to_string(p.grid) + ", " + (p.linear ? "linear" : "nearest") +
              (p.mask_page >= 0 ? ", mask on page " + std::to_string(p.mask_page) : ", no mask") +
-             "\n";
+             (p.preintegrated ? ", pre-integrated" : "") + "\n";
     }
     return s;
 }
@@ -238,14 +247,13 @@ std::string fragment_source(const ProgramPlan& plan) {
     const size_t n = plan.volumes.size();
     if (n == 0) fail("GLSL program: a plan without volumes has no program");
     const bool multi = plan.multi();
-    const bool tau = multi && plan.overlap == OverlapMode::Extinction;
     if (multi && (plan.subspace_length < 1 || plan.subspace_length > 4096))
         fail("GLSL program: K must be 1..4096");
 
     std::string defines = "#define MVR_NUM_VOLUMES " + std::to_string(n) + "\n" +
-                          "#define MVR_FAR 1e30  // no depth limit\n";
+                          "#define MVR_FAR 1e30  // no depth limit\n" +
+                          "#define MVR_TAU_MAX 1e4  // optical depth of an opaque sample\n";
     if (multi) defines += "#define MVR_K " + std::to_string(plan.subspace_length) + "\n";
-    if (tau) defines += "#define MVR_TAU_MAX 1e4  // optical depth of an opaque sample\n";
     if (plan.table_wrap) defines += "#define MVR_TABLE_WRAP\n";
 
     std::string grids;
@@ -261,7 +269,64 @@ std::string fragment_source(const ProgramPlan& plan) {
         pages += fill("volume.glsl:mask_page_decl", section("volume.glsl", "mask_page_decl"),
                       {{"P", std::to_string(p)}});
 
-    std::string volumes, setup, ranges, runs, directs, selects, ones;
+    // The overlap sections of the subspace march (specialised and generic alike).
+    std::string overlap;
+    if (multi) {
+        if (plan.overlap == OverlapMode::Sequential) {
+            overlap = section("march_subspace.glsl", "sequential");
+        } else {
+            bool w = plan.overlap == OverlapMode::Weighted;
+            overlap = fill("march_subspace.glsl:mixture", section("march_subspace.glsl", "mixture"),
+                           {{"MODE", overlap_name(plan.overlap)}, {"WEIGHT", w ? "alpha" : "tau"}});
+        }
+    }
+    const std::string model = section("model.glsl", "model");
+    const bool pre = plan.preintegration();
+    const std::string pre_code = pre ? section("preintegration.glsl", "preintegration") : "";
+
+    if (plan.is_generic()) {
+        // One loop over the volumes (generic.glsl): per grid and per mask page a case, nothing
+        // per volume; MVR_NUM_VOLUMES sizes the per-ray arrays.
+        defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 14\n"
+                       : "#define MVR_VOLUME_TEXELS 10\n";
+        for (size_t v = 0; v < n; ++v) {
+            const VolumePlan& vp = plan.volumes[v];
+            if (vp.grid < 0 || vp.grid >= static_cast<int>(plan.grids.size()))
+                fail("GLSL program: volume " + std::to_string(v) + " has no grid");
+            if (vp.mask_page >= plan.mask_pages)
+                fail("GLSL program: volume " + std::to_string(v) + " has a mask on a missing page");
+        }
+        std::string fetch_cases, mask_cases;
+        for (size_t g = 0; g < plan.grids.size(); ++g) {
+            const std::string G = std::to_string(g);
+            const double to_stored = texel_to_stored(plan.grids[g].type);
+            const std::string scale = to_stored != 1.0 ? " * " + literal(to_stored) : "";
+            std::string linear = plan.grids[g].type == ScalarType::Float32
+                                     ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
+                                     : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
+            std::string nearest = "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")";
+            fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
+                                {{"G", G}, {"LINEAR", linear + scale}, {"NEAREST", nearest + scale}});
+        }
+        for (int p = 0; p < plan.mask_pages; ++p)
+            mask_cases += fill("generic.glsl:mask_case", section("generic.glsl", "mask_case"),
+                               {{"P", std::to_string(p)}});
+        std::string vols = fill("generic.glsl:volumes", section("generic.glsl", "volumes"), {},
+                                {{"FETCH_CASES", fetch_cases}, {"MASK_CASES", mask_cases}});
+        std::string march =
+            fill("generic.glsl:march", section("generic.glsl", "march"), {}, {{"OVERLAP", overlap}});
+        return fill("raycast_fs.glsl:main", section("raycast_fs.glsl", "main"), {},
+                    {{"DEFINES", defines},
+                     {"MODEL", model},
+                     {"PREINTEGRATION", pre_code},
+                     {"GRIDS", grids},
+                     {"MASKS", pages},
+                     {"VOLUMES", vols},
+                     {"MARCH", march},
+                     {"SETUP", section("generic.glsl", "setup_call")}});
+    }
+
+    std::string volumes, setup, ranges, runs, selects, ones;
     for (size_t v = 0; v < n; ++v) {
         const VolumePlan& vp = plan.volumes[v];
         if (vp.grid < 0 || vp.grid >= static_cast<int>(plan.grids.size()))
@@ -286,13 +351,20 @@ std::string fragment_source(const ProgramPlan& plan) {
             mask ? fill("volume.glsl:mask",
                         section("volume.glsl", vp.linear ? "mask_linear" : "mask_nearest"), values)
                  : "";
-        slots["NAN_CHECK"] = plan.grids[vp.grid].type == ScalarType::Float32 ||
+        Values inner;
+        inner["NAN_CHECK"] = plan.grids[vp.grid].type == ScalarType::Float32 ||
                                      plan.grids[vp.grid].type == ScalarType::Float64
                                  ? section("volume.glsl", "nan_check")
                                  : "";
-        slots["OPACITY"] =
-            fill("volume.glsl:opacity",
-                 section("volume.glsl", tau ? "opacity_tau" : "opacity_alpha"), values);
+        inner["OPACITY"] = fill("volume.glsl:opacity", section("volume.glsl", "opacity"), values);
+        slots["PRE_DECL"] =
+            vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values)
+                             : "";
+        slots["CLASSIFY"] =
+            vp.preintegrated
+                ? fill("volume.glsl:classify_pre", section("volume.glsl", "classify_pre"), values)
+                : fill("volume.glsl:classify_table", section("volume.glsl", "classify_table"), values,
+                       inner);
         volumes +=
             fill("volume.glsl:volume", section("volume.glsl", "volume"), values, slots) + "\n";
         setup += fill("volume.glsl:setup_call", section("volume.glsl", "setup_call"), values);
@@ -300,9 +372,6 @@ std::string fragment_source(const ProgramPlan& plan) {
             ranges +=
                 fill("march_subspace.glsl:range", section("march_subspace.glsl", "range"), values);
             runs += fill("march_subspace.glsl:run", section("march_subspace.glsl", "run"), values);
-            directs += fill("march_subspace.glsl:direct", section("march_subspace.glsl", "direct"),
-                            values) +
-                       "\n";
             selects += fill("march_subspace.glsl:select", section("march_subspace.glsl", "select"),
                             values);
             ones += fill("march_subspace.glsl:one", section("march_subspace.glsl", "one"), values);
@@ -311,17 +380,8 @@ std::string fragment_source(const ProgramPlan& plan) {
 
     std::string march;
     if (multi) {
-        std::string overlap;
-        if (plan.overlap == OverlapMode::Sequential) {
-            overlap = section("march_subspace.glsl", "sequential");
-        } else {
-            bool w = plan.overlap == OverlapMode::Weighted;
-            overlap = fill("march_subspace.glsl:mixture", section("march_subspace.glsl", "mixture"),
-                           {{"MODE", overlap_name(plan.overlap)}, {"WEIGHT", w ? "alpha" : "tau"}});
-        }
         march = fill("march_subspace.glsl:march", section("march_subspace.glsl", "march"), {},
                      {{"OVERLAP", overlap},
-                      {"DIRECT", directs},
                       {"RANGE", ranges},
                       {"SELECT", selects},
                       {"ONE", ones},
@@ -330,10 +390,10 @@ std::string fragment_source(const ProgramPlan& plan) {
         march = section("march_single.glsl", "march");
     }
 
-    std::string model = section("model.glsl", "model");
     return fill("raycast_fs.glsl:main", section("raycast_fs.glsl", "main"), {},
                 {{"DEFINES", defines},
                  {"MODEL", model},
+                 {"PREINTEGRATION", pre_code},
                  {"GRIDS", grids},
                  {"MASKS", pages},
                  {"VOLUMES", volumes},

@@ -38,10 +38,17 @@ struct VolumePlan {
     int grid = 0;        // index into ProgramPlan::grids
     bool linear = true;  // trilinear, or nearest voxel
     int mask_page = -1;  // atlas page of its mask; -1: no mask
+    bool preintegrated = false;  // pre-integrated transfer function (segment end scalars)
     bool operator==(const VolumePlan& o) const {
-        return grid == o.grid && linear == o.linear && mask_page == o.mask_page;
+        return grid == o.grid && linear == o.linear && mask_page == o.mask_page &&
+               preintegrated == o.preintegrated;
     }
 };
+
+// Scenes of more visible volumes than this get the generic program (shaders/generic.glsl):
+// one loop over the volumes, their parameters in a texture, so that the source does not grow
+// with their number; up to this many get a block of code per volume (constants inlined).
+constexpr int kGenericVolumeCount = 6;
 
 struct ProgramPlan {
     std::vector<GridPlan> grids;      // CT grids used by the volumes, one texture each
@@ -50,8 +57,14 @@ struct ProgramPlan {
     bool table_wrap = false;          // a transfer-function table is wider than a texture
     int subspace_length = 32;         // K: only in the code of multi-volume plans
     OverlapMode overlap = OverlapMode::Extinction;  // likewise
+    // The generic program (several volumes only): the renderer sets it above
+    // kGenericVolumeCount volumes (GlRenderer::set_generic_volume_count changes the count).
+    bool generic = false;
 
     bool multi() const { return volumes.size() > 1; }
+    bool is_generic() const { return multi() && generic; }
+    // Some volume is pre-integrated: the program gets the table lookup (preintegration.glsl).
+    bool preintegration() const;
     // Equal plans give the same source (K and overlap only count for multi-volume plans).
     bool operator==(const ProgramPlan& o) const;
     bool operator!=(const ProgramPlan& o) const { return !(*this == o); }

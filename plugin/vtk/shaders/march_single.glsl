@@ -3,20 +3,10 @@
 // no two samples ever meet at one position (the CPU's subspaces give the same picture, since
 // they too composite sample by sample and test the threshold after each).
 //
-// Section "march" defines void mvrMarch(inout vec4 acc) for volume 0; no slots.
+// Section "march" defines void mvrMarch() for volume 0; no slots.
 
 //@section march
-void mvrMarch(inout vec4 acc)
+void mvrMarch()
 {
-    for (int k = mvrKb0; k <= mvrKe0; ++k) {
-        vec3 c;
-        float alpha, tau;
-        if (!mvrClassify0(k, c, alpha, tau)) {
-            continue;
-        }
-        compositeFrontToBack(acc.r, acc.g, acc.b, acc.a, c.r, c.g, c.b, alpha);
-        if (acc.a >= mvrTermination) {
-            break;
-        }
-    }
+    mvrDirect0(mvrKb0, mvrKe0);
 }

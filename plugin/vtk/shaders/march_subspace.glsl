@@ -11,31 +11,32 @@
 // The CPU backend makes the same choices; they change the work, not the picture.
 //
 // Slots of section "march":
-//   OVERLAP   defines mvrSlot/mvrSlotT, void mvrClearSlots(), void mvrSlotWrite(int j,
+//   OVERLAP   defines mvrSlot (and mvrSlotTau), void mvrClearSlots(), void mvrSlotWrite(int j,
 //             vec3 c, float alpha, float tau) (combine a sample into slot j) and
-//             bool mvrComposeSlots(int n, inout vec4 acc) (composite slots [0, n), true when
-//             the ray reached mvrTermination): section "sequential" or "mixture".
-//   DIRECT    per volume (section "direct"): bool mvrDirect<v>(k0, k1, acc), its samples
-//             k0..k1 composited directly; true when the ray terminated.
+//             bool mvrComposeSlots(int n) (composite slots [0, n) onto the ray and empty
+//             them, true when the ray reached the termination opacity): section "sequential"
+//             or "mixture".
 //   RANGE     per volume (section "range"): widen [kmin, kmax] to its samples.
 //   SELECT    per volume (section "select"): count it in `nactive` (and set `only`, lower
 //             `end` to its last sample) when it is on the ray at s0, else lower `next` to its
 //             first sample when it starts after s0.
-//   ONE       per volume (section "one"): if it is `only`, composite [s0, e] directly.
+//   ONE       per volume (section "one"): if it is `only`, composite [s0, e] directly
+//             (mvrDirect<v> of volume.glsl).
 //   RUNS      per volume (section "run"): if it is on the ray at s0, write its samples
 //             s0..s1 to the slots (it lasts at least until s1, by the choice of s1).
 
 //@section march
 //MVR::OVERLAP
 
-//MVR::DIRECT
-
-void mvrMarch(inout vec4 acc)
+void mvrMarch()
 {
     const int kNone = 2147483647;
     int kmin = kNone;
     int kmax = -kNone;
     //MVR::RANGE
+    // Once per ray: mvrComposeSlots leaves the slots it read empty (no clearing loop per
+    // subspace, which would spend llvmpipe's loop iterations: see mvrDirect in volume.glsl).
+    mvrClearSlots();
     int s0 = kmin;
     while (s0 <= kmax) {
         int nactive = 0;
@@ -61,30 +62,12 @@ void mvrMarch(inout vec4 acc)
             continue;
         }
         int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
-        mvrClearSlots();
         //MVR::RUNS
-        if (mvrComposeSlots(s1 - s0 + 1, acc)) {
+        if (mvrComposeSlots(s1 - s0 + 1)) {
             break;
         }
         s0 = s1 + 1;
     }
-}
-
-//@section direct
-bool mvrDirect{{V}}(int k0, int k1, inout vec4 acc)
-{
-    for (int k = k0; k <= k1; ++k) {
-        vec3 c;
-        float alpha, tau;
-        if (!mvrClassify{{V}}(k, c, alpha, tau)) {
-            continue;
-        }
-        compositeFrontToBack(acc.r, acc.g, acc.b, acc.a, c.r, c.g, c.b, alpha);
-        if (acc.a >= mvrTermination) {
-            return true;
-        }
-    }
-    return false;
 }
 
 //@section range
@@ -106,7 +89,7 @@ if (mvrKe{{V}} >= mvrKb{{V}} && mvrKe{{V}} >= s0) {
 
 //@section one
 if (only == {{V}}) {
-    done = mvrDirect{{V}}(s0, e, acc);
+    done = mvrDirect{{V}}(s0, e);
 }
 
 //@section run
@@ -139,17 +122,17 @@ void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
     mvrSlot[j] += vec4(w * c, w);
 }
 
-bool mvrComposeSlots(int n, inout vec4 acc)
+bool mvrComposeSlots(int n)
 {
     for (int j = 0; j < n; ++j) {
-        float a = mvrSlot[j].a;
+        vec4 slot = mvrSlot[j];
+        mvrSlot[j] = vec4(0.0);
+        float a = slot.a;
         if (!(a > 0.0)) {
             continue;
         }
-        float w = 1.0 - acc.a;
-        acc.rgb += w * mvrSlot[j].rgb;
-        acc.a += w * a;
-        if (acc.a >= mvrTermination) {
+        float tau = a >= 1.0 ? MVR_TAU_MAX : -mvrLog1p(-a);
+        if (mvrAccumulate(slot.rgb, a, tau)) {
             return true;
         }
     }
@@ -158,16 +141,17 @@ bool mvrComposeSlots(int n, inout vec4 acc)
 
 //@section mixture
 // Overlap "{{MODE}}": order-independent mixing of co-located samples. A slot holds
-// sum(w_v c_v) in rgb and sum(w_v) in a, with w_v = {{WEIGHT}}, and mvrSlotT the
-// transmittance prod(1 - alpha_v); the slot's sample is (sum(w c) / sum(w), 1 - prod).
+// sum(w_v c_v) in rgb and sum(w_v) in a, with w_v = {{WEIGHT}}, and mvrSlotTau the optical
+// depth sum(tau_v) (1 - prod(1 - alpha_v) = 1 - exp(-sum tau_v), without the rounding of
+// 1 - alpha for faint samples); the slot's sample is (sum(w c) / sum(w), 1 - exp(-sum tau)).
 vec4 mvrSlot[MVR_K];
-float mvrSlotT[MVR_K];
+float mvrSlotTau[MVR_K];
 
 void mvrClearSlots()
 {
     for (int j = 0; j < MVR_K; ++j) {
         mvrSlot[j] = vec4(0.0);
-        mvrSlotT[j] = 1.0;
+        mvrSlotTau[j] = 0.0;
     }
 }
 
@@ -175,20 +159,21 @@ void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
 {
     float w = {{WEIGHT}};
     mvrSlot[j] += vec4(w * c, w);
-    mvrSlotT[j] *= 1.0 - alpha;
+    mvrSlotTau[j] += tau;
 }
 
-bool mvrComposeSlots(int n, inout vec4 acc)
+bool mvrComposeSlots(int n)
 {
     for (int j = 0; j < n; ++j) {
-        float alpha = 1.0 - mvrSlotT[j];
-        if (!(alpha > 0.0) || !(mvrSlot[j].a > 0.0)) {
+        vec4 slot = mvrSlot[j];
+        float tau = mvrSlotTau[j];
+        mvrSlot[j] = vec4(0.0);
+        mvrSlotTau[j] = 0.0;
+        if (!(tau > 0.0) || !(slot.a > 0.0)) {
             continue;
         }
-        float inv = 1.0 / mvrSlot[j].a;
-        compositeFrontToBack(acc.r, acc.g, acc.b, acc.a, mvrSlot[j].r * inv, mvrSlot[j].g * inv,
-                             mvrSlot[j].b * inv, alpha);
-        if (acc.a >= mvrTermination) {
+        float alpha = -mvrExpm1(-tau);
+        if (mvrAccumulate(slot.rgb * (alpha / slot.a), alpha, tau)) {
             return true;
         }
     }

@@ -79,12 +79,72 @@ void compositeFrontToBack(inout float cr, inout float cg, inout float cb, inout 
     ca += w;
 }
 
-// The interval [t0, t1] of the ray o + t d (index space, t in world units) inside the box
-// [lo, hi], clipped to [0, tmax]; false when empty. A direction component of exactly 0
-// (a ray parallel to a pair of faces) is tested explicitly: 0 * inf would give NaN.
-bool mvrSlab(vec3 o, vec3 d, vec3 lo, vec3 hi, float tmax, out float t0, out float t1)
+// The ray's accumulator: premultiplied colour and optical depth (the CPU's RayAcc, which
+// holds the depth in double). Front-to-back compositing of 1e5 faint samples in float, as
+// C += (1 - A) alpha c, A += (1 - A) alpha, drifts by 1e-3 (1 - A rounds to 1 ulp of 1, a
+// third of a 1e-7 sample); so the ray keeps optical depths, summed in three levels of at
+// most 64 terms each (cascaded summation: every level's float sum has at most 64 rounding
+// steps, and no compiler reordering can merge the levels). Level 1 composites up to 64
+// samples with its own transmittance mvrL1T = prod(1 - alpha); a full level is folded into
+// the next one, weighted by that level's transmittance exp(-tau). The ray's opacity is
+// 1 - exp(-tau) of the total depth, evaluated once at the end.
+vec4 mvrL1 = vec4(0.0);  // rgb: premultiplied colour, a: optical depth
+float mvrL1T = 1.0;
+int mvrL1N = 0;
+vec4 mvrL2 = vec4(0.0);
+int mvrL2N = 0;
+vec4 mvrL3 = vec4(0.0);
+
+void mvrFold2()
 {
-    t0 = 0.0;
+    mvrL3.rgb += exp(-mvrL3.a) * mvrL2.rgb;
+    mvrL3.a += mvrL2.a;
+    mvrL2 = vec4(0.0);
+    mvrL2N = 0;
+}
+
+void mvrFold1()
+{
+    mvrL2.rgb += exp(-mvrL2.a) * mvrL1.rgb;
+    mvrL2.a += mvrL1.a;
+    mvrL1 = vec4(0.0);
+    mvrL1T = 1.0;
+    mvrL1N = 0;
+    if (++mvrL2N == 64) {
+        mvrFold2();
+    }
+}
+
+// Composites one sample (premultiplied colour pc = alpha c, opacity alpha, optical depth
+// tau = -ln(1 - alpha)) behind what the ray holds; true when the ray's opacity reached
+// mvrTermination (its depth reached mvrTauStop = -ln(1 - termination)).
+bool mvrAccumulate(vec3 pc, float alpha, float tau)
+{
+    mvrL1.rgb += mvrL1T * pc;
+    mvrL1T *= 1.0 - alpha;
+    mvrL1.a += tau;
+    if (++mvrL1N == 64) {
+        mvrFold1();
+    }
+    return mvrL3.a + mvrL2.a + mvrL1.a >= mvrTauStop;
+}
+
+// The ray's premultiplied colour and opacity.
+vec4 mvrResult()
+{
+    mvrFold1();
+    mvrFold2();
+    return vec4(mvrL3.rgb, -mvrExpm1(-mvrL3.a));
+}
+
+// The interval [t0, t1] of the ray o + t d (index space, t in world units) inside the box
+// [lo, hi], clipped to [tmin, tmax]; false when empty. A direction component of exactly 0
+// (a ray parallel to a pair of faces) is tested explicitly: 0 * inf would give NaN. t is
+// counted from the ray's reference point (main: t - mvrTRef), so o is near the volume and
+// t0, t1 are small numbers however far away the camera is.
+bool mvrSlab(vec3 o, vec3 d, vec3 lo, vec3 hi, float tmin, float tmax, out float t0, out float t1)
+{
+    t0 = tmin;
     t1 = tmax;
     for (int a = 0; a < 3; ++a) {
         if (d[a] == 0.0) {
@@ -123,23 +183,33 @@ float mvrFetchLinear(sampler3D grid, vec3 p, vec3 invSize)
 // returns MVR_NO_DATA (GLSL 1.50 cannot write a NaN literal), which nan_check rejects. As the
 // CPU's clamped cell lookup: the cell is clamped into the grid.
 #define MVR_NO_DATA (-3.0e38)
+void mvrNanSafeCorner(sampler3D grid, ivec3 c, ivec3 hi, float w, inout float sum, inout float wsum)
+{
+    float v = texelFetch(grid, min(c, hi), 0).r;
+    if (!isnan(v)) {
+        sum += w * v;
+        wsum += w;
+    }
+}
+
+// The eight corners are written out, not looped over: llvmpipe stops a fragment's loops
+// after 65535 iterations in all (its loop limiter), so per-sample loops would cut long rays.
 float mvrFetchLinearNanSafe(sampler3D grid, vec3 p, vec3 size)
 {
     vec3 q = clamp(p, vec3(0.0), size - 1.0);
     ivec3 i0 = ivec3(floor(q));
     vec3 f = q - vec3(i0);
+    vec3 g = vec3(1.0) - f;
     ivec3 hi = ivec3(size) - 1;
     float sum = 0.0, wsum = 0.0;
-    for (int c = 0; c < 8; ++c) {
-        ivec3 o = ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-        vec3 w3 = mix(vec3(1.0) - f, f, vec3(o));
-        float w = w3.x * w3.y * w3.z;
-        float v = texelFetch(grid, min(i0 + o, hi), 0).r;
-        if (!isnan(v)) {
-            sum += w * v;
-            wsum += w;
-        }
-    }
+    mvrNanSafeCorner(grid, i0 + ivec3(0, 0, 0), hi, g.x * g.y * g.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(1, 0, 0), hi, f.x * g.y * g.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(0, 1, 0), hi, g.x * f.y * g.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(1, 1, 0), hi, f.x * f.y * g.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(0, 0, 1), hi, g.x * g.y * f.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(1, 0, 1), hi, f.x * g.y * f.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(0, 1, 1), hi, g.x * f.y * f.z, sum, wsum);
+    mvrNanSafeCorner(grid, i0 + ivec3(1, 1, 1), hi, f.x * f.y * f.z, sum, wsum);
     return wsum > 0.0 ? sum / wsum : MVR_NO_DATA;
 }
 

@@ -9,15 +9,19 @@
 // {{P}} its mask atlas page.
 //
 // Slots of section "volume":
+//   PRE_DECL    a pre-integrated volume's table uniforms and CT reader (section "pre_decl");
+//               empty for the others.
 //   MASK_DECL   the mask's uniforms and reader (section "mask_decl"); empty without a mask.
+//   CLASSIFY    the rest of the classifier after the mask: section "classify_table" (one
+//               table entry per sample, with NAN_CHECK and OPACITY filled into it) or, for a
+//               pre-integrated volume, "classify_pre" (the segment's two end scalars).
 //   NAN_CHECK   "return false" for a NaN value (section "nan_check"); only for float grids,
 //               the only ones that can hold NaN.
 //   MASK_CALL   m = the interpolated mask fraction, and an early "return false" where it is 0
 //               (section "mask_linear" or "mask_nearest"); empty without a mask.
 //   OPACITY     must set alpha (the opacity of this sample over its segment length len) and
-//               tau (its optical depth) from the table entry e, the mask m and len: section
-//               "opacity_alpha" (tau left 0) or, where the overlap mode weighs colours by
-//               optical depth (extinction), "opacity_tau".
+//               tau (its optical depth, which the ray accumulates) from the table entry e,
+//               the mask m and len: section "opacity".
 
 //@section grid_decl
 // CT grid {{G}}: {{DESC}}.
@@ -32,7 +36,8 @@ uniform vec3 mvrMaskPageInvSize{{P}};
 
 //@section volume
 // ---- volume {{V}}
-uniform mat4 mvrWorldToIndex{{V}};  // world -> this volume's index space (incl. its transform)
+uniform mat3 mvrIndexMat{{V}};      // world -> this volume's index space, linear part
+uniform vec3 mvrRayO{{V}};          // index position of the rays' reference point (main)
 uniform vec3 mvrBoxLo{{V}};         // the box marched in index space (RenderVolume::index_bounds)
 uniform vec3 mvrBoxHi{{V}};
 uniform vec4 mvrLut{{V}};           // table entry = stored * x + y, clamped to [0, z]
@@ -48,13 +53,14 @@ vec3 mvrStep{{V}};
 float mvrLenB{{V}};
 float mvrLenE{{V}};
 
-// The per-ray interval, once per ray (the sample loop only reads it).
-void mvrSetup{{V}}(vec3 o, vec3 d, float tmax)
+// The per-ray interval, once per ray (the sample loop only reads it). t and k count from
+// the reference sample (main): woff is the ray's world offset from the reference point.
+void mvrSetup{{V}}(vec3 woff, vec3 d, float tmin, float tmax)
 {
-    vec3 oi = (mvrWorldToIndex{{V}} * vec4(o, 1.0)).xyz;
-    vec3 di = mat3(mvrWorldToIndex{{V}}) * d;
+    vec3 oi = mvrRayO{{V}} + mvrIndexMat{{V}} * woff;
+    vec3 di = mvrIndexMat{{V}} * d;
     float t0, t1;
-    if (!mvrSlab(oi, di, mvrBoxLo{{V}}, mvrBoxHi{{V}}, tmax, t0, t1)) {
+    if (!mvrSlab(oi, di, mvrBoxLo{{V}}, mvrBoxHi{{V}}, tmin, tmax, t0, t1)) {
         return;
     }
     // Sample k owns [(k - 1/2) ds, (k + 1/2) ds): every k whose segment meets (t0, t1).
@@ -70,6 +76,7 @@ void mvrSetup{{V}}(vec3 o, vec3 d, float tmax)
     mvrAnyHit = true;
 }
 
+//MVR::PRE_DECL
 //MVR::MASK_DECL
 // Classifies sample k (mvrKb <= k <= mvrKe): colour c, opacity alpha over the sample's
 // segment, optical depth tau. False when the sample contributes nothing.
@@ -82,23 +89,93 @@ bool mvrClassify{{V}}(int k, out vec3 c, out float alpha, out float tau)
     // The CPU reads them the other way round; the result is the same.
     float m = 1.0;
     //MVR::MASK_CALL
-    float val = {{FETCH}};
-    //MVR::NAN_CHECK
-    int idx = int(clamp(val * mvrLut{{V}}.x + mvrLut{{V}}.y, 0.0, mvrLut{{V}}.z));
-    vec4 e = mvrTableFetch(idx, mvrLutRows{{V}}.x);
-    float len = mvrDs;
-    bool partial = false;
-    if (k == mvrKb{{V}}) {
-        len = mvrLenB{{V}};
-        partial = true;
+    //MVR::CLASSIFY
+}
+
+// Classifies sample k and composites it onto the ray (mvrAccumulate); true when the ray
+// reached the termination opacity.
+bool mvrSample{{V}}(int k)
+{
+    vec3 c;
+    float alpha, tau;
+    if (!mvrClassify{{V}}(k, c, alpha, tau)) {
+        return false;
     }
-    if (k == mvrKe{{V}}) {
-        len = mvrLenE{{V}};
-        partial = true;
+    return mvrAccumulate(alpha * c, alpha, tau);
+}
+
+// Samples k0..k1 composited directly, four per loop iteration: llvmpipe ends a fragment's
+// loops after 65535 iterations in all (its loop limiter), which would cut rays of more than
+// about 65000 samples; four per iteration take them to 250000. True when the ray terminated.
+bool mvrDirect{{V}}(int k0, int k1)
+{
+    for (int k = k0; k <= k1; k += 4) {
+        if (mvrSample{{V}}(k) || (k + 1 <= k1 && mvrSample{{V}}(k + 1)) ||
+            (k + 2 <= k1 && mvrSample{{V}}(k + 2)) || (k + 3 <= k1 && mvrSample{{V}}(k + 3))) {
+            return true;
+        }
     }
-    //MVR::OPACITY
-    c = e.rgb;
-    return alpha > 0.0;
+    return false;
+}
+
+//@section classify_table
+// One sample: the CT value at the sample, its table entry, the opacity over its segment.
+float val = {{FETCH}};
+//MVR::NAN_CHECK
+int idx = int(clamp(val * mvrLut{{V}}.x + mvrLut{{V}}.y, 0.0, mvrLut{{V}}.z));
+vec4 e = mvrTableFetch(idx, mvrLutRows{{V}}.x);
+float len = mvrDs;
+bool partial = false;
+if (k == mvrKb{{V}}) {
+    len = mvrLenB{{V}};
+    partial = true;
+}
+if (k == mvrKe{{V}}) {
+    len = mvrLenE{{V}};
+    partial = true;
+}
+//MVR::OPACITY
+c = e.rgb;
+return alpha > 0.0;
+
+//@section classify_pre
+// Pre-integrated: the scalars at the two ends of the sample's segment (clamped into the box;
+// the volume's first and last samples own only the part inside it), the segment's optics
+// from the table (mvrPreClassify). The back scalar of sample k is the front of k + 1: kept
+// for the next call, so a run of n samples reads n + 1 scalars.
+bool one = mvrKb{{V}} == mvrKe{{V}};
+float off = float(k - mvrKb{{V}});
+float fo = k == mvrKb{{V}} && !one ? 0.5 - mvrLenB{{V}} / mvrDs : off - 0.5;
+float bo = k == mvrKe{{V}} && !one ? off - 0.5 + mvrLenE{{V}} / mvrDs : off + 0.5;
+float sf = mvrPreK{{V}} == k
+               ? mvrPreFront{{V}}
+               : mvrScalar{{V}}(clamp(mvrP0{{V}} + fo * mvrStep{{V}}, mvrBoxLo{{V}}, mvrBoxHi{{V}}));
+float sb = mvrScalar{{V}}(clamp(mvrP0{{V}} + bo * mvrStep{{V}}, mvrBoxLo{{V}}, mvrBoxHi{{V}}));
+mvrPreK{{V}} = k + 1;
+mvrPreFront{{V}} = sb;
+float len = mvrDs;
+if (k == mvrKb{{V}}) {
+    len = mvrLenB{{V}};
+}
+if (k == mvrKe{{V}}) {
+    len = mvrLenE{{V}};
+}
+return mvrPreClassify(sf, sb, m, len, mvrUnit{{V}}, mvrRescale{{V}}, mvrPreTable{{V}},
+                      mvrPreRange{{V}}, mvrPreColorLo{{V}}, mvrPreColorHi{{V}}, c, alpha, tau);
+
+//@section pre_decl
+// Pre-integration table of this volume in mvrPreTables, and the CT value reader.
+uniform vec4 mvrPreTable{{V}};      // x, y: the table's first texel; z: n entries per axis
+uniform vec4 mvrPreRange{{V}};      // TF range lo, hi; extinction below lo, above hi
+uniform vec3 mvrPreColorLo{{V}};    // TF colour below lo, above hi
+uniform vec3 mvrPreColorHi{{V}};
+uniform vec2 mvrRescale{{V}};       // rescaled scalar = stored * x + y
+int mvrPreK{{V}} = -2147483647;      // the sample whose front scalar mvrPreFront holds
+float mvrPreFront{{V}} = 0.0;
+
+float mvrScalar{{V}}(vec3 p)
+{
+    return {{FETCH}};
 }
 
 //@section mask_decl
@@ -124,26 +201,17 @@ if (isnan(val) || val <= MVR_NO_DATA) {
     return false;  // a sample with no valid voxel in its cell contributes nothing
 }
 
-//@section opacity_alpha
-// A full step of an unmasked (or fully masked-in) sample uses the table's alpha of ds;
-// otherwise the model is evaluated for this sample's opacity and length.
-tau = 0.0;
+//@section opacity
+// A full step of an unmasked (or fully masked-in) sample uses the table's alpha and optical
+// depth of ds; otherwise the model is evaluated for this sample's opacity and length:
+// tau = -(len / u) ln(1 - a m), capped at MVR_TAU_MAX so that fully opaque samples keep
+// finite colour weights, alpha = 1 - exp(-tau).
+vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
 if (!partial && m >= 1.0) {
-    alpha = e.a;
-} else {
-    alpha = alphaFromOpacity(mvrTableFetch(idx, mvrLutRows{{V}}.y).x * min(m, 1.0), len,
-                             mvrUnit{{V}});
-}
-
-//@section opacity_tau
-// As opacity_alpha, and the optical depth tau = -(len / u) ln(1 - a m), capped at
-// MVR_TAU_MAX so that fully opaque samples keep finite colour weights.
-if (!partial && m >= 1.0) {
-    vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
     alpha = e.a;
     tau = aux.y;
 } else {
-    float a = mvrTableFetch(idx, mvrLutRows{{V}}.y).x * min(m, 1.0);
+    float a = aux.x * min(m, 1.0);
     if (a >= 1.0) {
         alpha = len > 0.0 ? 1.0 : 0.0;
         tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
@@ -154,4 +222,4 @@ if (!partial && m >= 1.0) {
 }
 
 //@section setup_call
-mvrSetup{{V}}(origin, dir, tmax);
+mvrSetup{{V}}(woff, dir, tmin, tmax);
