@@ -98,7 +98,13 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
         c_prev = c;
     }
     t.prefix_cells = pf.cells;
-    t.prefix = pf.P;
+    t.prefix_f.assign(static_cast<size_t>(pf.cells + 1) * 4, 0.0f);
+    for (int i = 0; i <= pf.cells; ++i) {
+        float* q = &t.prefix_f[static_cast<size_t>(i) * 4];
+        q[0] = static_cast<float>(pf.P[i]);
+        q[1] = static_cast<float>(pf.P[i] - static_cast<double>(q[0]));
+        q[2] = i < pf.cells ? static_cast<float>((pf.P[i + 1] - pf.P[i]) / pf.h) : 0.0f;
+    }
     const double dx = (t.hi - t.lo) / (t.n - 1);
     for (int i = 0; i < t.n; ++i) {
         for (int j = 0; j < t.n; ++j) {
@@ -177,13 +183,14 @@ SegmentOptics preintegrated_segment(const PreintegrationTable& t, double sf, dou
                 double x = std::clamp((s - t.lo) / h, 0.0, static_cast<double>(t.prefix_cells));
                 int i = std::min(static_cast<int>(x), t.prefix_cells - 1);
                 *cell = i;
-                return t.prefix[i] + (x - i) * (t.prefix[i + 1] - t.prefix[i]);
+                const float* q = &t.prefix_f[static_cast<size_t>(i) * 4];
+                return static_cast<double>(q[0]) + q[1] + (x - i) * h * q[2];
             };
             int ca, cb;
             double pa = P(a, &ca), pb = P(b, &cb);
             double sigma = std::abs(b - a) > 1e-9 * (t.hi - t.lo)
                                ? (pb - pa) / (b - a)
-                               : (t.prefix[ca + 1] - t.prefix[ca]) / h;
+                               : t.prefix_f[static_cast<size_t>(ca) * 4 + 2];
             tau = std::max(0.0, sigma) * len * frac;
         }
         acc.add(v, std::min(t.tau_max, tau));

@@ -29,13 +29,16 @@ struct PreintegrationTable {
     // colour r, g, b (its premultiplied colour divided by its opacity 1 - exp(-tau)) and its
     // optical depth tau over `length`. Colour includes the attenuation inside the segment.
     std::vector<float> e;
-    // Prefix integral of the extinction over [lo, hi] on a fine uniform grid (prefix_cells
-    // cells): the optical depth of a segment whose scalar goes linearly from a to b over a
-    // length l is l (P(b) - P(a)) / (b - a), exact whatever the table resolution. The CPU
-    // takes optical depths from it and colours from `e`; `e`'s tau is the same value sampled
-    // on the n x n grid (for backends that interpolate one texture).
+    // Prefix integral P(s) of the extinction over [lo, hi] on a fine uniform grid
+    // (prefix_cells cells of width h): the optical depth of a segment whose scalar goes
+    // linearly from a to b over a length l is l (P(b) - P(a)) / (b - a), exact whatever the
+    // table resolution. The CPU takes optical depths from it and colours from `e`; `e`'s tau
+    // is the same value sampled on the n x n grid (for backends that interpolate one texture).
+    // 4 floats per node i, for scalar and vector code alike: the prefix as a pair of floats
+    // (hi + lo, ~1e-14 relative) and the cell's mean extinction sigma_i; at fraction f of
+    // cell i, P = hi + lo + f h sigma_i.
     int prefix_cells = 0;
-    std::vector<double> prefix;
+    std::vector<float> prefix_f;
     // The TF outside [lo, hi]: extinction (per world unit) and colour.
     double sigma_lo = 0, sigma_hi = 0;
     Rgb color_lo, color_hi;

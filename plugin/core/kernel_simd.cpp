@@ -230,17 +230,188 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
     return true;
 }
 
+// Pre-integrated classification (v.seg == 2, transfer_functions/preintegration.h): sample j
+// owns the segment between the scalars at its two ends (half a step before and after it, or
+// the volume's entry / exit point for its first / last sample). The back end of one sample
+// is the front end of the next, so a vector takes one trilinear sample per lane; the front of
+// lane 0 is carried over from the previous vector of the run. Optical depth is exact from
+// the prefix integral (a float pair per node), colour bilinear in the n x n table; lanes with
+// a scalar outside the table's range are finished by the scalar code (which splits them).
+struct PreCarry {
+    float back = 0;
+    bool valid = false;
+};
+
+HWY_INLINE VF lane_set(VF v, int lane, float value) {
+    const DF df;
+    const DI di;
+    auto m = hn::RebindMask(df, hn::Eq(hn::Iota(di, 0), hn::Set(di, lane)));
+    return hn::IfThenElse(m, hn::Set(df, value), v);
+}
+
 template <ScalarType kType, bool kMask>
+HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunConsts& c, int i, int lanes,
+                             PreCarry& carry, VF& cr, VF& cg, VF& cb, VF& alpha, VF& tau) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const PreintegrationTable& T = *v.pre;
+    const auto active = hn::FirstN(df, static_cast<size_t>(lanes));
+    const VF fi = hn::Iota(df, static_cast<float>(i));
+    auto px = [&](VF off, VF st, VF p, int a) {
+        return hn::Min(hn::Max(hn::MulAdd(off, st, p), hn::Set(df, v.flo[a])), hn::Set(df, v.fhi[a]));
+    };
+    auto scalar_at = [&](double off) {
+        return sample_scalar(v, static_cast<float>(run.p[0] + off * run.step[0]),
+                             static_cast<float>(run.p[1] + off * run.step[1]),
+                             static_cast<float>(run.p[2] + off * run.step[2]));
+    };
+    // Back ends of the lanes' segments; fronts are the backs shifted up by one lane.
+    const VF fb = hn::Add(fi, hn::Set(df, 0.5f));
+    VF vb = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, px(fb, c.sx, c.px, 0),
+                             px(fb, c.sy, c.py, 1), px(fb, c.sz, c.pz, 2));
+    const double ds = v.ds;
+    const bool one = run.kb == run.ke;
+    if (c.last >= i && c.last < i + N && !one)
+        vb = lane_set(vb, static_cast<int>(c.last - i), scalar_at(static_cast<double>(c.last) - 0.5 + run.len_e / ds));
+    VI from = hn::Max(hn::Sub(hn::Iota(di, 0), hn::Set(di, 1)), hn::Zero(di));
+    VF vf = hn::TableLookupLanes(vb, hn::IndicesFromVec(df, from));
+    vf = lane_set(vf, 0, carry.valid ? carry.back : scalar_at(i - 0.5));
+    if (c.first >= i && c.first < i + N && !one)
+        vf = lane_set(vf, static_cast<int>(c.first - i), scalar_at(static_cast<double>(c.first) + 0.5 - run.len_b / ds));
+    carry.back = hn::ExtractLane(vb, static_cast<size_t>(lanes - 1));
+    carry.valid = true;
+    auto valid = active;
+    if constexpr (kType == ScalarType::Float32) {
+        vf = hn::IfThenElse(hn::IsNaN(vf), vb, vf);  // NaN voxels are no data: the other end
+        vb = hn::IfThenElse(hn::IsNaN(vb), vf, vb);
+        valid = hn::AndNot(hn::IsNaN(vf), valid);
+    }
+    VF m = c.one;
+    if constexpr (kMask) {
+        VF x = px(fi, c.sx, c.px, 0), y = px(fi, c.sy, c.py, 1), z = px(fi, c.sz, c.pz, 2);
+        m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+                                                 hn::Sub(x, hn::Set(df, v.mlo[0])),
+                                                 hn::Sub(y, hn::Set(df, v.mlo[1])),
+                                                 hn::Sub(z, hn::Set(df, v.mlo[2]))),
+                    hn::Set(df, 1.0f / 255.0f));
+        valid = hn::And(valid, hn::Gt(m, c.zero));
+    }
+    if (hn::AllFalse(df, valid)) return false;
+    const VF sf = hn::IfThenElseZero(valid, hn::MulAdd(vf, hn::Set(df, v.slope), hn::Set(df, v.intercept)));
+    const VF sb = hn::IfThenElseZero(valid, hn::MulAdd(vb, hn::Set(df, v.slope), hn::Set(df, v.intercept)));
+    const float lo = static_cast<float>(T.lo), hi = static_cast<float>(T.hi);
+    const VF vlo = hn::Set(df, lo), vhi = hn::Set(df, hi);
+    auto inside = hn::And(hn::And(hn::Ge(sf, vlo), hn::Le(sf, vhi)), hn::And(hn::Ge(sb, vlo), hn::Le(sb, vhi)));
+    // Optical depth: mean extinction over [sf, sb] from the prefix integral.
+    const int F = T.prefix_cells;
+    const float h = static_cast<float>((T.hi - T.lo) / F);
+    auto prefix = [&](VF s, VF& hi_, VF& lo_, VF& sig, VF& frac) {
+        VF x = hn::Min(hn::Max(hn::Mul(hn::Sub(s, vlo), hn::Set(df, 1.0f / h)), c.zero), hn::Set(df, static_cast<float>(F)));
+        VI ic = hn::Min(hn::ConvertTo(di, x), hn::Set(di, F - 1));
+        frac = hn::Sub(x, hn::ConvertTo(df, ic));
+        VI pair = hn::Add(ic, ic);
+        VF pad;
+        gather_pair(T.prefix_f.data(), pair, hi_, lo_);
+        gather_pair(T.prefix_f.data() + 2, pair, sig, pad);
+    };
+    VF hf, lf, sgf, ff, hb, lb, sgb, fbk;
+    prefix(sf, hf, lf, sgf, ff);
+    prefix(sb, hb, lb, sgb, fbk);
+    const VF vh = hn::Set(df, h);
+    VF delta = hn::Add(hn::Add(hn::Sub(hb, hf), hn::Sub(lb, lf)),
+                       hn::Mul(vh, hn::Sub(hn::Mul(fbk, sgb), hn::Mul(ff, sgf))));
+    VF dsv = hn::Sub(sb, sf);
+    auto wide = hn::Gt(hn::Abs(dsv), hn::Mul(vh, hn::Set(df, 0.25f)));
+    VF sigma = hn::IfThenElse(wide, hn::Div(delta, hn::IfThenElse(wide, dsv, c.one)), sgf);
+    sigma = hn::Max(sigma, c.zero);
+    // Segment lengths: ds, except the volume's first and last sample.
+    VF len = c.vds;
+    if (c.first >= i && c.first < i + N) len = lane_set(len, static_cast<int>(c.first - i), run.len_b);
+    if (c.last >= i && c.last < i + N) len = lane_set(len, static_cast<int>(c.last - i), run.len_e);
+    tau = hn::Mul(sigma, len);
+    // Colour: bilinear over (front, back) in the table.
+    const int n = T.n;
+    const float kx = static_cast<float>((n - 1) / (T.hi - T.lo));
+    VF xs = hn::Min(hn::Max(hn::Mul(hn::Sub(sf, vlo), hn::Set(df, kx)), c.zero), hn::Set(df, n - 1.0f));
+    VF ys = hn::Min(hn::Max(hn::Mul(hn::Sub(sb, vlo), hn::Set(df, kx)), c.zero), hn::Set(df, n - 1.0f));
+    VI i0 = hn::Min(hn::ConvertTo(di, xs), hn::Set(di, n - 2));
+    VI j0 = hn::Min(hn::ConvertTo(di, ys), hn::Set(di, n - 2));
+    VF fx = hn::Sub(xs, hn::ConvertTo(df, i0)), fy = hn::Sub(ys, hn::ConvertTo(df, j0));
+    VI e00 = hn::Add(hn::Mul(i0, hn::Set(di, n)), j0);
+    cr = cg = cb = c.zero;
+    const float* E = T.e.data();
+    auto corner = [&](VI e, VF w) {
+        VF r, g;
+        gather_pair(E, hn::Add(e, e), r, g);
+        VF b = hn::GatherIndex(df, E + 2, hn::ShiftLeft<2>(e));
+        cr = hn::MulAdd(w, r, cr);
+        cg = hn::MulAdd(w, g, cg);
+        cb = hn::MulAdd(w, b, cb);
+    };
+    const VF gx = hn::Sub(c.one, fx), gy = hn::Sub(c.one, fy);
+    corner(e00, hn::Mul(gx, gy));
+    corner(hn::Add(e00, hn::Set(di, 1)), hn::Mul(gx, fy));
+    corner(hn::Add(e00, hn::Set(di, n)), hn::Mul(fx, gy));
+    corner(hn::Add(e00, hn::Set(di, n + 1)), hn::Mul(fx, fy));
+    auto outside = hn::AndNot(inside, valid);
+    if (HWY_UNLIKELY(!hn::AllFalse(df, outside))) {
+        // Segments reaching out of the TF's range: split by the scalar code.
+        HWY_ALIGN float a_sf[hn::MaxLanes(df)], a_sb[hn::MaxLanes(df)], a_len[hn::MaxLanes(df)],
+            a_r[hn::MaxLanes(df)], a_g[hn::MaxLanes(df)], a_b[hn::MaxLanes(df)], a_t[hn::MaxLanes(df)];
+        HWY_ALIGN int32_t a_o[hn::MaxLanes(df)];
+        hn::Store(sf, df, a_sf);
+        hn::Store(sb, df, a_sb);
+        hn::Store(len, df, a_len);
+        hn::Store(cr, df, a_r);
+        hn::Store(cg, df, a_g);
+        hn::Store(cb, df, a_b);
+        hn::Store(tau, df, a_t);
+        hn::Store(hn::VecFromMask(di, hn::RebindMask(di, outside)), di, a_o);
+        for (int l = 0; l < N; ++l) {
+            if (!a_o[l]) continue;
+            SegmentOptics o = preintegrated_segment(T, a_sf[l], a_sb[l], a_len[l]);
+            a_r[l] = static_cast<float>(o.r), a_g[l] = static_cast<float>(o.g), a_b[l] = static_cast<float>(o.b);
+            a_t[l] = static_cast<float>(o.tau);
+        }
+        cr = hn::Load(df, a_r);
+        cg = hn::Load(df, a_g);
+        cb = hn::Load(df, a_b);
+        tau = hn::Load(df, a_t);
+    }
+    if constexpr (kMask) {
+        auto part = hn::And(valid, hn::Lt(m, c.one));
+        if (!hn::AllFalse(df, part)) {
+            // Opacity times mask through the segment's mean opacity per unit distance.
+            const VF u = hn::Set(df, 1.0f / v.inv_unit);
+            VF a = hn::Mul(hn::Neg(hn::Expm1(df, hn::Neg(hn::Div(hn::Mul(tau, u), len)))), m);
+            a = hn::Min(a, hn::Set(df, 0.99999994f));
+            VF t = hn::Div(hn::Mul(hn::Neg(hn::Log1p(df, hn::Neg(a))), len), u);
+            tau = hn::IfThenElse(part, t, tau);
+        }
+    }
+    tau = hn::IfThenElseZero(valid, hn::Min(tau, hn::Set(df, kTauMax)));
+    alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
+    alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, c.zero)), alpha);
+    return true;
+}
+
+template <ScalarType kType, bool kMask, bool kPre>
 HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
     const RunConsts c(v, run);
     const VF one = c.one, zero = c.zero;
+    PreCarry carry;
     for (int i = 0; i < run.n; i += N) {
         VF cr, cg, cb, alpha, tau;
-        if (!classify<kType, kMask>(v, run, c, i, std::min(N, run.n - i), mode != OverlapMode::Sequential,
-                                    cr, cg, cb, alpha, tau))
-            continue;
+        bool any;
+        if constexpr (kPre)
+            any = classify_pre<kType, kMask>(v, run, c, i, std::min(N, run.n - i), carry, cr, cg, cb, alpha, tau);
+        else
+            any = classify<kType, kMask>(v, run, c, i, std::min(N, run.n - i), mode != OverlapMode::Sequential,
+                                         cr, cg, cb, alpha, tau);
+        if (!any) continue;
         float* sr = s.r.data() + run.slot0 + i;
         float* sg = s.g.data() + run.slot0 + i;
         float* sb = s.b.data() + run.slot0 + i;
@@ -316,7 +487,7 @@ HWY_INLINE int scan_composite(VF tau, VF pr, VF pg, VF pb, RayAcc& acc) {
 // are classified and composited directly, vector by vector, without the sample array; the
 // ray stops at the sample where it terminates. Chunks are sized by the expected remaining
 // samples, so little is sampled past termination.
-template <ScalarType kType, bool kMask>
+template <ScalarType kType, bool kMask, bool kPre>
 HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
@@ -325,11 +496,17 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
     // first chunks would take fewer samples past termination but run slower.
     int lanes = N;
     int i = 0;
+    PreCarry carry;
     while (i < run.n) {
         const int m = std::min(lanes, run.n - i);
         *taken += m;
         VF cr, cg, cb, alpha, tau;
-        if (classify<kType, kMask>(v, run, c, i, m, true, cr, cg, cb, alpha, tau)) {
+        bool any;
+        if constexpr (kPre)
+            any = classify_pre<kType, kMask>(v, run, c, i, m, carry, cr, cg, cb, alpha, tau);
+        else
+            any = classify<kType, kMask>(v, run, c, i, m, true, cr, cg, cb, alpha, tau);
+        if (any) {
             const double tau0 = acc.tau;
             tau = hn::IfThenElseZero(hn::Gt(alpha, c.zero), tau);
             int d = scan_composite(tau, hn::Mul(alpha, cr), hn::Mul(alpha, cg), hn::Mul(alpha, cb), acc);
@@ -345,24 +522,32 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
     return -1;
 }
 
-void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+template <bool kPre>
+void sample_run_t(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const bool mask = v.mask != nullptr;
     switch (v.type) {
         case ScalarType::Int16:
-            return mask ? run_impl<ScalarType::Int16, true>(v, run, s, mode)
-                        : run_impl<ScalarType::Int16, false>(v, run, s, mode);
+            return mask ? run_impl<ScalarType::Int16, true, kPre>(v, run, s, mode)
+                        : run_impl<ScalarType::Int16, false, kPre>(v, run, s, mode);
         case ScalarType::UInt16:
-            return mask ? run_impl<ScalarType::UInt16, true>(v, run, s, mode)
-                        : run_impl<ScalarType::UInt16, false>(v, run, s, mode);
+            return mask ? run_impl<ScalarType::UInt16, true, kPre>(v, run, s, mode)
+                        : run_impl<ScalarType::UInt16, false, kPre>(v, run, s, mode);
         case ScalarType::UInt8:
-            return mask ? run_impl<ScalarType::UInt8, true>(v, run, s, mode)
-                        : run_impl<ScalarType::UInt8, false>(v, run, s, mode);
+            return mask ? run_impl<ScalarType::UInt8, true, kPre>(v, run, s, mode)
+                        : run_impl<ScalarType::UInt8, false, kPre>(v, run, s, mode);
         case ScalarType::Float32:
-            return mask ? run_impl<ScalarType::Float32, true>(v, run, s, mode)
-                        : run_impl<ScalarType::Float32, false>(v, run, s, mode);
+            return mask ? run_impl<ScalarType::Float32, true, kPre>(v, run, s, mode)
+                        : run_impl<ScalarType::Float32, false, kPre>(v, run, s, mode);
         default:
             return;  // not reached: v.simd is false for other types
     }
+}
+
+void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
+    if (v.seg == 2)
+        sample_run_t<true>(v, run, s, mode);
+    else
+        sample_run_t<false>(v, run, s, mode);
 }
 
 int Composite(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
@@ -407,24 +592,29 @@ int Composite(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
     return done;
 }
 
-int SampleDirect(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
+template <bool kPre>
+int sample_direct_t(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
     const bool mask = v.mask != nullptr;
     switch (v.type) {
         case ScalarType::Int16:
-            return mask ? direct_impl<ScalarType::Int16, true>(v, run, acc, taken)
-                        : direct_impl<ScalarType::Int16, false>(v, run, acc, taken);
+            return mask ? direct_impl<ScalarType::Int16, true, kPre>(v, run, acc, taken)
+                        : direct_impl<ScalarType::Int16, false, kPre>(v, run, acc, taken);
         case ScalarType::UInt16:
-            return mask ? direct_impl<ScalarType::UInt16, true>(v, run, acc, taken)
-                        : direct_impl<ScalarType::UInt16, false>(v, run, acc, taken);
+            return mask ? direct_impl<ScalarType::UInt16, true, kPre>(v, run, acc, taken)
+                        : direct_impl<ScalarType::UInt16, false, kPre>(v, run, acc, taken);
         case ScalarType::UInt8:
-            return mask ? direct_impl<ScalarType::UInt8, true>(v, run, acc, taken)
-                        : direct_impl<ScalarType::UInt8, false>(v, run, acc, taken);
+            return mask ? direct_impl<ScalarType::UInt8, true, kPre>(v, run, acc, taken)
+                        : direct_impl<ScalarType::UInt8, false, kPre>(v, run, acc, taken);
         case ScalarType::Float32:
-            return mask ? direct_impl<ScalarType::Float32, true>(v, run, acc, taken)
-                        : direct_impl<ScalarType::Float32, false>(v, run, acc, taken);
+            return mask ? direct_impl<ScalarType::Float32, true, kPre>(v, run, acc, taken)
+                        : direct_impl<ScalarType::Float32, false, kPre>(v, run, acc, taken);
         default:
             return -1;
     }
+}
+
+int SampleDirect(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
+    return v.seg == 2 ? sample_direct_t<true>(v, run, acc, taken) : sample_direct_t<false>(v, run, acc, taken);
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }

@@ -781,7 +781,8 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         brick_visibility(v, s);
         s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
                  (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
-                 (!s.mask || s.mask_bytes >= 4) && s.seg == 0;
+                 (!s.mask || s.mask_bytes >= 4) &&
+                 (s.seg == 0 || (s.seg == 2 && s.pre->n >= 2 && s.pre->prefix_cells > 0));
         out.push_back(std::move(s));
     }
     return out;

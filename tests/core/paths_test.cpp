@@ -46,6 +46,35 @@ TEST(Paths, VectorPathMatchesScalarPath) {
     }
 }
 
+TEST(Paths, PreintegratedVectorPathMatchesScalarPath) {
+    // Pre-integrated volumes have their own vector classification (segment ends shared
+    // between lanes, optical depth from the prefix integral, colour from the 2D table); the
+    // scalar path computes the same segments one at a time, in double.
+    Restore restore;
+    Scene s = phantom_scene(64);
+    for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Extinction}) {
+        RenderSettings st = s.plan.settings;
+        st.overlap = m;
+        st.integrator = Integrator::Preintegrated;
+        kernel::set_simd_enabled(true);
+        RenderStats vs;
+        Image v = render_cpu(s.plan.volumes, s.camera, st, &vs);
+        EXPECT_NE(vs.simd, "scalar");
+        kernel::set_simd_enabled(false);
+        Image sc = render_cpu(s.plan.volumes, s.camera, st);
+        // Float against double optical depths of nearly opaque segments: a few pixels differ
+        // by up to ~2.5e-4 (measured), the image as a whole by ~5e-6 rms.
+        ImageError e = image_error(v, sc);
+        EXPECT_LE(e.max_abs, 5e-4) << overlap_name(m) << " " << e.str();
+        EXPECT_LE(e.rmse, 2e-5) << overlap_name(m) << " " << e.str();
+        // And pre-integration does change the picture (a little: the phantom's TFs are smooth).
+        st.integrator = Integrator::Exponential;
+        kernel::set_simd_enabled(true);
+        Image ex = render_cpu(s.plan.volumes, s.camera, st);
+        EXPECT_GT(image_error(v, ex).max_abs, 1e-4);
+    }
+}
+
 TEST(Paths, SkippingDoesNotChangeThePictureAndSavesSamples) {
     Restore restore;
     Scene s = phantom_scene(64);

@@ -643,6 +643,11 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 e.mask_bytes = v.mask ? v.mask->size() : 0;
                 plan.mask_bytes += e.mask_bytes;
                 plan.table_bytes += static_cast<size_t>(desc.render.lut_size) * 6 * sizeof(float);
+                if (v.preintegrated || desc.render.integrator == Integrator::Preintegrated) {
+                    // The n x n colour/depth table and the 2^16-cell prefix integral.
+                    const size_t n = static_cast<size_t>(desc.render.preintegration_size);
+                    plan.table_bytes += n * n * 4 * sizeof(float) + 65537u * 4 * sizeof(float);
+                }
                 plan.volumes.push_back(v);
             }
             if (!v.crop.empty()) v.world_bounds(&e.world_lo, &e.world_hi);
