@@ -98,6 +98,38 @@ TEST(Config, BadOverlapModeAndPreset) {
     EXPECT_NE(e.find("ct-bone"), std::string::npos) << "lists the known presets: " << e;
 }
 
+TEST(Config, IntegratorSettings) {
+    std::string dir = tu::temp_dir("config_integrator");
+    std::string path = dir + "/scene.json";
+    tu::write_text(path, R"({
+  "data": {"ct": "phantom", "phantom": {"size": 48}},
+  "tissues": [
+    {"name": "bone", "labels": [31, 32, 33, 34, 35, 36, 37], "transfer_function": "preset:ct-bone",
+     "preintegrated": true},
+    {"name": "organs", "labels": [41, 42, 43], "transfer_function": "preset:ct-soft-tissue"}
+  ],
+  "render": {"integrator": "adaptive", "tolerance": 0.002, "preintegration_size": 128}
+})");
+    SceneDesc d = parse_scene(path);
+    EXPECT_EQ(d.render.integrator, Integrator::Adaptive);
+    EXPECT_DOUBLE_EQ(d.render.tolerance, 0.002);
+    EXPECT_EQ(d.render.preintegration_size, 128);
+    d.render.integrator = Integrator::Exponential;
+    Scene s = build_scene(d);
+    ASSERT_EQ(s.plan.volumes.size(), 2u);
+    EXPECT_TRUE(s.plan.volumes[0].preintegrated);
+    EXPECT_FALSE(s.plan.volumes[1].preintegrated);
+    EXPECT_NE(s.plan.str().find("pre-integrated (128^2 table): bone"), std::string::npos) << s.plan.str();
+
+    std::string e = config_error("{\"data\": {\"ct\": \"phantom\"},\n \"render\": {\"integrator\": \"rk4\"}}");
+    EXPECT_NE(e.find(":2:"), std::string::npos) << e;
+    EXPECT_NE(e.find("exponential, preintegrated, trapezoid, adaptive"), std::string::npos) << e;
+    e = config_error("{\"data\": {\"ct\": \"phantom\"},\n \"render\": {\"tolerance\": 0}}");
+    EXPECT_NE(e.find("\"tolerance\" must be in (0, 1)"), std::string::npos) << e;
+    e = config_error("{\"data\": {\"ct\": \"phantom\"},\n \"tissues\": [\n {\"name\": \"x\", \"labels\": [1],\n  \"transfer_function\": \"preset:ct-bone\", \"preintegrated\": 1}]}");
+    EXPECT_NE(e.find(":4: \"preintegrated\" must be true or false"), std::string::npos) << e;
+}
+
 TEST(Config, InlineTransferFunctionErrorsPointAtThePoint) {
     std::string e = config_error(R"({
   "data": {"ct": "phantom"},
