@@ -1,7 +1,9 @@
 #include "transfer_functions/preintegration.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <thread>
 
 #include "plugin/base/error.h"
 
@@ -106,7 +108,7 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
         q[2] = i < pf.cells ? static_cast<float>((pf.P[i + 1] - pf.P[i]) / pf.h) : 0.0f;
     }
     const double dx = (t.hi - t.lo) / (t.n - 1);
-    for (int i = 0; i < t.n; ++i) {
+    auto row = [&](int i) {
         for (int j = 0; j < t.n; ++j) {
             const double sf = t.lo + dx * i, sb = t.lo + dx * j;
             Acc acc;
@@ -145,7 +147,18 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
                 e[q] = static_cast<float>(alpha > 1e-30 ? std::clamp(acc.C[q] / alpha, 0.0, 1.0) : mid_c[q]);
             e[3] = static_cast<float>(std::min(t.tau_max, acc.tau));
         }
-    }
+    };
+    // Rows are independent: spread them over the hardware threads (a table is rebuilt when a
+    // transfer function is edited, so its build time is a pause the user sees).
+    const int threads = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, 16);
+    std::atomic<int> next{0};
+    auto work = [&]() {
+        for (int i; (i = next.fetch_add(1)) < t.n;) row(i);
+    };
+    std::vector<std::thread> pool;
+    for (int k = 1; k < threads; ++k) pool.emplace_back(work);
+    work();
+    for (auto& th : pool) th.join();
     return t;
 }
 

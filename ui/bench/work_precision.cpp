@@ -221,8 +221,9 @@ WpReport run_work_precision(const WpOptions& o, std::ostream& log) {
         b.settings.integrator = Integrator::Exponential;
         for (auto& v : b.volumes) v.preintegrated = false;  // the integrator decides
         b.info.default_ds = b.settings.sample_distance;
-        // Affordable: the double path at 1/4 of the finest step (1/16 of the default).
-        make_reference(b, finest * b.info.default_ds, 4, log);
+        // Affordable: the double path at 1/8 of the finest step (1/32 of the default; quick:
+        // 1/16 of it).
+        make_reference(b, finest * b.info.default_ds, 8, log);
         scenes.push_back(std::move(b));
     }
 
@@ -514,7 +515,7 @@ std::vector<std::string> write_work_precision(const WpReport& r, const WpOptions
                 xlo = std::min(xlo, pt.first), xhi = std::max(xhi, pt.first);
                 if (x.on_front) front.push_back(pt);
             }
-            std::sort(s.points.begin(), s.points.end());
+            // In the order of the setting (coarse to fine), not of the time: timings are noisy.
             p.series.push_back(s);
         }
         std::sort(front.begin(), front.end());
