@@ -1066,14 +1066,27 @@ struct Tracer {
             }
             if (on.empty()) continue;  // empty stretch: jumped over
             const double h_min = std::min(ds, h_cap) / 256.0;
-            h_cap = std::min(h_cap, 4.0 * ds);
+            // At most half a voxel (what the fixed step takes by default) and 4 steps; below a
+            // tolerance of 1e-3 the cap shrinks with its square root (down to 1/16 voxel): a
+            // layer thinner than the step that none of its samples touch is invisible to any
+            // error estimate, and the cap is what bounds how thin a layer can be missed.
+            const double shrink = std::clamp(std::sqrt(tol / 1e-3), 0.125, 1.0);
+            h_cap = std::min(0.5 * shrink * h_cap, 4.0 * ds);
+            // Where a rejected step saw extinction ahead: the smaller steps that follow do not
+            // grow past it before they have sampled it, so a thin layer one step saw is not
+            // stepped over by the next.
+            double seen = -INFINITY;
             double t = a0;
             for (auto& w : on) ad_eval(w, t, &w.s0, &w.m0, &w.sig0, w.c0);
             stats.samples += on.size();
             while (t < b0 && !done) {
                 h = std::clamp(h, h_min, h_cap);
-                const bool last = b0 - t < 1.5 * h_min || t + h >= b0;
+                bool last = b0 - t < 1.5 * h_min || t + h >= b0;
                 if (last) h = b0 - t;
+                if (seen > t + 1.5 * h_min && t + h > seen) {
+                    h = seen - t;
+                    last = false;
+                }
                 const double tm = t + 0.5 * h, t1 = last ? b0 : t + h;
                 // Mixture at the three points: extinction and sigma-weighted colour sums.
                 double S[3] = {0, 0, 0}, N[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
@@ -1138,6 +1151,7 @@ struct Tracer {
                     double f = err > 0 ? 0.9 * std::sqrt(budget / err) : 2.0;
                     h *= std::clamp(f, 0.5, 2.0);
                 } else {
+                    if (S[1] > 0 || S[2] > 0) seen = S[1] > 0 ? tm : t1;
                     double f = 0.9 * std::sqrt(budget / err);
                     h *= std::clamp(f, 0.125, 0.5);
                 }

@@ -47,11 +47,15 @@ TEST(Integrators, AdaptiveErrorFollowsTheTolerance) {
     for (size_t i = 0; i < rows.size(); ++i) {
         EXPECT_LE(rows[i].error, rows[i].tolerance) << rows[i].tf << " tol " << rows[i].tolerance;
         if (i % tols.size() > 0) {
-            // A tighter tolerance buys a smaller error with more samples.
-            EXPECT_LT(rows[i].error, rows[i - 1].error) << rows[i].tf << " tol " << rows[i].tolerance;
-            EXPECT_GT(rows[i].samples, rows[i - 1].samples);
+            // A tighter tolerance never costs accuracy and never saves samples (at loose
+            // tolerances the step cap of half a voxel, not the error control, sets the steps).
+            EXPECT_LE(rows[i].error, rows[i - 1].error * 1.0001) << rows[i].tf << " tol " << rows[i].tolerance;
+            EXPECT_GE(rows[i].samples, rows[i - 1].samples);
         }
     }
+    // Over the sweep, the error falls with the tolerance.
+    for (size_t s = 0; s < rows.size(); s += tols.size())
+        EXPECT_LT(rows[s + tols.size() - 1].error * 3, rows[s].error) << rows[s].tf;
 }
 
 class IntegratorSuite : public ::testing::TestWithParam<Integrator> {};
@@ -65,6 +69,8 @@ TEST_P(IntegratorSuite, EveryStabilityCaseStaysDefined) {
         r.backend = std::string("cpu-") + integrator_name(GetParam());
         EXPECT_EQ(r.non_finite, 0u) << c.name;
         EXPECT_EQ(r.out_of_range, 0u) << c.name;
+        // And within the case's tolerance of its closed form or reference, like the default.
+        EXPECT_TRUE(r.passed) << c.name << ": max error " << r.max_error << " > " << c.tolerance;
         results.push_back(r);
     }
     std::printf("%s", check_table(results).c_str());
