@@ -1067,10 +1067,10 @@ struct Tracer {
             if (on.empty()) continue;  // empty stretch: jumped over
             const double h_min = std::min(ds, h_cap) / 256.0;
             // At most half a voxel (what the fixed step takes by default) and 4 steps; below a
-            // tolerance of 1e-3 the cap shrinks with its square root (down to 1/16 voxel): a
+            // tolerance of 1e-2 the cap shrinks with its square root (down to 1/16 voxel): a
             // layer thinner than the step that none of its samples touch is invisible to any
             // error estimate, and the cap is what bounds how thin a layer can be missed.
-            const double shrink = std::clamp(std::sqrt(tol / 1e-3), 0.125, 1.0);
+            const double shrink = std::clamp(std::sqrt(tol / 1e-2), 0.125, 1.0);
             h_cap = std::min(0.5 * shrink * h_cap, 4.0 * ds);
             // Where a rejected step saw extinction ahead: the smaller steps that follow do not
             // grow past it before they have sampled it, so a thin layer one step saw is not
