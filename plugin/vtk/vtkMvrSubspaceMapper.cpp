@@ -20,6 +20,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <set>
 #include <vector>
 
 #include "plugin/base/error.h"
@@ -66,6 +67,8 @@ struct vtkMvrSubspaceMapperInternals {
     vtkOpenGLRenderWindow* depth_window = nullptr;
     int last_backend = -1;
     bool warned_fallback = false;
+    bool warned_integrator = false;
+    std::set<int> preintegrated;  // ports
 };
 
 vtkStandardNewMacro(vtkMvrSubspaceMapper);
@@ -83,6 +86,7 @@ void vtkMvrSubspaceMapper::PrintSelf(ostream& os, vtkIndent indent) {
     os << indent << "Backend: "
        << (this->Backend == CPU ? "CPU" : this->Backend == GL ? "GL" : "Auto") << "\n";
     os << indent << "LookupTableSize: " << this->LookupTableSize << "\n";
+    os << indent << "Integrator: " << this->Integrator << ", Tolerance: " << this->Tolerance << "\n";
 }
 
 int vtkMvrSubspaceMapper::GetLastBackend() const { return this->Internals->last_backend; }
@@ -97,6 +101,19 @@ int vtkMvrSubspaceMapper::GetNumberOfShaderCompiles() const {
 
 int vtkMvrSubspaceMapper::GetNumberOfTableUploads() const {
     return this->Internals->gl.counters().table_uploads;
+}
+
+void vtkMvrSubspaceMapper::SetPreintegrated(int port, bool on) {
+    if (on == this->GetPreintegrated(port)) return;
+    if (on)
+        this->Internals->preintegrated.insert(port);
+    else
+        this->Internals->preintegrated.erase(port);
+    this->Modified();
+}
+
+bool vtkMvrSubspaceMapper::GetPreintegrated(int port) const {
+    return this->Internals->preintegrated.count(port) > 0;
 }
 
 void vtkMvrSubspaceMapper::SetMaskInputData(int port, vtkImageData* mask) {
@@ -184,6 +201,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
                                ? mvr::Interpolation::Nearest
                                : mvr::Interpolation::Linear;
         rv.transform = mvr::vtkconv::mat_from_vtk(pv->GetMatrix());
+        rv.preintegrated = in.preintegrated.count(port) > 0;
         volumes.push_back(std::move(rv));
     }
     // Drop grids no port uses any more.
@@ -209,8 +227,17 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     st.termination = this->TerminationOpacity;
     st.threads = this->NumberOfThreads;
     st.lut_size = this->LookupTableSize;
+    st.integrator = static_cast<mvr::Integrator>(this->Integrator);
+    st.tolerance = this->Tolerance;
 
-    if (this->Backend != CPU) {
+    const bool gl_can = st.integrator == mvr::Integrator::Exponential ||
+                        st.integrator == mvr::Integrator::Preintegrated;
+    if (this->Backend == GL && !gl_can && !in.warned_integrator) {
+        vtkWarningMacro(<< "mvr: the GL backend has no " << mvr::integrator_name(st.integrator)
+                        << " integrator; rendering on the CPU");
+        in.warned_integrator = true;
+    }
+    if (this->Backend != CPU && gl_can) {
         try {
             this->RenderGL(ren, volumes, cam, st);
             in.last_backend = GL;

@@ -93,6 +93,25 @@ public:
     ///@}
 
     ///@{
+    /**
+     * How the ray integral is taken between samples (mvr::Integrator, docs/integrators.md):
+     * Exponential (default), Preintegrated (every port), Trapezoid or Adaptive (error
+     * controlled, within Tolerance per pixel). The GL backend has exponential and
+     * pre-integrated segments only: with Trapezoid or Adaptive the mapper renders on the CPU
+     * (a warning once when the backend is GL).
+     */
+    enum { ExponentialIntegrator = 0, PreintegratedIntegrator, TrapezoidIntegrator, AdaptiveIntegrator };
+    vtkSetClampMacro(Integrator, int, ExponentialIntegrator, AdaptiveIntegrator);
+    vtkGetMacro(Integrator, int);
+    vtkSetClampMacro(Tolerance, double, 1e-9, 0.5);
+    vtkGetMacro(Tolerance, double);
+    ///@}
+
+    /// Pre-integrated transfer function for the volume on `port` only (CPU and GL).
+    void SetPreintegrated(int port, bool on);
+    bool GetPreintegrated(int port) const;
+
+    ///@{
     /// Opacity at which a ray stops (default 0.99).
     vtkSetClampMacro(TerminationOpacity, double, 0.0, 1.0);
     vtkGetMacro(TerminationOpacity, double);
@@ -139,6 +158,8 @@ protected:
     int NumberOfThreads = 0;
     int Backend = CPU;
     int LookupTableSize = 4096;
+    int Integrator = ExponentialIntegrator;
+    double Tolerance = 1e-3;
 
 private:
     vtkMvrSubspaceMapper(const vtkMvrSubspaceMapper&) = delete;

@@ -196,6 +196,47 @@ TEST_F(MapperTest, TissueMasksMatchMvrRender) {
     EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
 }
 
+TEST_F(MapperTest, IntegratorsAndPerPortPreintegrationReachTheKernel) {
+    // Step transfer functions (where pre-integration matters), one port pre-integrated.
+    Scene s = cubes_scene(2, 40, -0.3, 128);
+    for (auto& v : s.plan.volumes) {
+        double lo, hi;
+        v.tf.range(&lo, &hi);
+        const double mid = 0.5 * (lo + hi);
+        v.tf.opacity = {{lo, 0.0}, {mid, 0.0}, {mid, 0.3}, {hi, 0.3}};
+    }
+    RenderSettings st = s.plan.settings;
+    Image plain = opaque(render_cpu(s.plan.volumes, s.camera, st));
+    std::vector<RenderVolume> pre = s.plan.volumes;
+    pre[0].preintegrated = true;
+    Image expect_pre = opaque(render_cpu(pre, s.camera, st));
+    RenderSettings ad = st;
+    ad.integrator = Integrator::Adaptive;
+    ad.tolerance = 1e-3;
+    Image expect_ad = opaque(render_cpu(s.plan.volumes, s.camera, ad));
+    // The settings change the picture by more than the framebuffer's rounding.
+    ASSERT_GT(image_error(plain, expect_pre).max_abs, 4.0 / 255);
+    ASSERT_GT(image_error(plain, expect_ad).max_abs, 4.0 / 255);
+
+    Window w(128, 128);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    configure(mapper, s);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
+    w.ren->AddVolume(parts.multi);
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    mapper->SetPreintegrated(0, true);
+    EXPECT_TRUE(mapper->GetPreintegrated(0));
+    EXPECT_FALSE(mapper->GetPreintegrated(1));
+    ImageError e = image_error(w.grab(), expect_pre);
+    EXPECT_LE(e.max_abs, 1.01 / 255) << "pre-integrated port 0: " << e.str();
+    mapper->SetPreintegrated(0, false);
+    mapper->SetIntegrator(vtkMvrSubspaceMapper::AdaptiveIntegrator);
+    mapper->SetTolerance(1e-3);
+    e = image_error(w.grab(), expect_ad);
+    EXPECT_LE(e.max_abs, 1.01 / 255) << "adaptive: " << e.str();
+}
+
 TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
     Scene s = cubes_scene(2, 40, 0, 128);
     Image alone = opaque(render_scene(s));
