@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <initializer_list>
 #include <limits>
 #include <thread>
 #include <map>
@@ -543,13 +544,21 @@ Frame camera_frame(const Camera& cam, int w, int h) {
 // Tables are rebuilt only when their inputs change (a transfer-function edit, a new step):
 // building one costs 4096 evaluations of the piecewise-linear functions and of log/exp, which
 // would dominate the frame time of small or distant volumes.
-Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
+// The bytes of a transfer function and of the numbers a table built from it depends on: a
+// cache key that changes with any edit.
+std::string tf_key(const TransferFunction& tf, std::initializer_list<double> extra) {
     std::string key;
     auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
-    put(ds), put(n), put(g.rescale_slope), put(g.rescale_intercept), put(tf.unit_distance);
+    for (double x : extra) put(x);
+    put(tf.unit_distance);
     for (const auto& p : tf.color) put(p.x), put(p.r), put(p.g), put(p.b);
     put(-1);
     for (const auto& p : tf.opacity) put(p.x), put(p.a);
+    return key;
+}
+
+Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
+    const std::string key = tf_key(tf, {ds, double(n), g.rescale_slope, g.rescale_intercept});
     static std::mutex mu;
     static std::map<std::string, Lut> cache;
     {
@@ -566,12 +575,7 @@ Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
 
 // Pre-integration tables likewise: n^2 segment integrals, rebuilt on a TF edit or a new step.
 std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferFunction& tf, double ds, int n) {
-    std::string key;
-    auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
-    put(ds), put(n), put(tf.unit_distance);
-    for (const auto& p : tf.color) put(p.x), put(p.r), put(p.g), put(p.b);
-    put(-1);
-    for (const auto& p : tf.opacity) put(p.x), put(p.a);
+    const std::string key = tf_key(tf, {ds, double(n)});
     static std::mutex mu;
     static std::map<std::string, std::shared_ptr<const PreintegrationTable>> cache;
     {
@@ -687,6 +691,14 @@ std::shared_ptr<const BrickData> bricks_for(const RenderVolume& v) {
 }
 
 // Which bricks can show anything under the volume's transfer function.
+// Visibility depends on the bricks and the transfer function only, so it is kept per (bricks,
+// TF) and recomputed when the TF is edited, not every frame.
+struct VisEntry {
+    std::shared_ptr<const BrickData> bricks;  // keeps the address from being reused
+    std::vector<uint8_t> visible;
+    size_t count = 0;
+};
+
 void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
     auto b = bricks_for(v);
     for (int a = 0; a < 3; ++a) {
@@ -694,17 +706,35 @@ void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
         s.crop_lo[a] = v.crop.lo[a];
     }
     const Grid& g = *v.grid;
-    s.brick_visible.assign(b->lo.size(), 0);
+    static std::mutex mu;
+    static std::map<std::pair<const BrickData*, std::string>, VisEntry> cache;
+    auto key = std::make_pair(b.get(), tf_key(v.tf, {g.rescale_slope, g.rescale_intercept}));
     size_t visible = 0;
-    for (size_t q = 0; q < b->lo.size(); ++q) {
-        if (b->mmax[q] == 0 || !(b->lo[q] <= b->hi[q])) continue;
-        double x0 = b->lo[q] * g.rescale_slope + g.rescale_intercept;
-        double x1 = b->hi[q] * g.rescale_slope + g.rescale_intercept;
-        if (x0 > x1) std::swap(x0, x1);
-        if (v.tf.max_opacity(x0, x1) > 0) {
-            s.brick_visible[q] = 1;
-            ++visible;
+    bool found = false;
+    {
+        std::lock_guard<std::mutex> lock(mu);
+        auto it = cache.find(key);
+        if (it != cache.end()) {
+            s.brick_visible = it->second.visible;
+            visible = it->second.count;
+            found = true;
         }
+    }
+    if (!found) {
+        s.brick_visible.assign(b->lo.size(), 0);
+        for (size_t q = 0; q < b->lo.size(); ++q) {
+            if (b->mmax[q] == 0 || !(b->lo[q] <= b->hi[q])) continue;
+            double x0 = b->lo[q] * g.rescale_slope + g.rescale_intercept;
+            double x1 = b->hi[q] * g.rescale_slope + g.rescale_intercept;
+            if (x0 > x1) std::swap(x0, x1);
+            if (v.tf.max_opacity(x0, x1) > 0) {
+                s.brick_visible[q] = 1;
+                ++visible;
+            }
+        }
+        std::lock_guard<std::mutex> lock(mu);
+        if (cache.size() > 256) cache.clear();
+        cache[key] = VisEntry{b, s.brick_visible, visible};
     }
     // Skipping pays only where a good part of the box is empty.
     s.skip = kernel::skipping_enabled() && visible < 0.85 * static_cast<double>(b->lo.size());
