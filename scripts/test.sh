@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Builds mvr and runs every test (ctest) under a virtual X server: Debian's VTK renders
-# through X only, and the mapper tests look at the pixels VTK draws.
+# Installs what is missing, builds mvr and runs every test (ctest) under a virtual X server:
+# Debian's VTK renders through X only, and the mapper tests look at the pixels VTK draws.
+# This is the README's test command and exactly what .ci/run runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+bash scripts/install_deps.sh
 bash scripts/build.sh
 cd build
 xvfb-run -a -s "-screen 0 1280x1024x24" ctest --output-on-failure "$@"
