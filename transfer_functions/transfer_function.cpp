@@ -58,6 +58,16 @@ double TransferFunction::max_opacity(double lo, double hi) const {
     return m;
 }
 
+std::string TransferFunction::cache_key() const {
+    std::string key;
+    auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
+    put(unit_distance);
+    for (const auto& p : color) put(p.x), put(p.r), put(p.g), put(p.b);
+    put(-1);
+    for (const auto& p : opacity) put(p.x), put(p.a);
+    return key;
+}
+
 void TransferFunction::validate(const std::string& source) const {
     const std::string where = source + (name.empty() ? "" : " (transfer function \"" + name + "\")");
     if (!(unit_distance > 0.0) || !std::isfinite(unit_distance))

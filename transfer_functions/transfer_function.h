@@ -35,6 +35,10 @@ struct TransferFunction {
     void range(double* lo, double* hi) const;
     // Largest opacity over [lo, hi] (piecewise-linear, so the maximum is at a point or an end).
     double max_opacity(double lo, double hi) const;
+    // The bytes of the points and the unit distance: equal keys, equal functions. Caches of
+    // tables built from a TF (lookup tables, pre-integration, brick visibility) key on it, so
+    // any edit rebuilds them.
+    std::string cache_key() const;
 
     // Fails (mvr::Error) on unsorted points, opacity outside [0, 1], NaN or infinite values,
     // a non-positive unit distance, or no points; the message names `source` and the point.

@@ -123,6 +123,16 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
 }
 
+// The interpolated mask fraction (0..1) at clamped index positions x, y, z.
+HWY_INLINE VF mask_at(const VolumeSetup& v, VF x, VF y, VF z) {
+    const DF df;
+    return hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+                                                hn::Sub(x, hn::Set(df, v.mlo[0])),
+                                                hn::Sub(y, hn::Set(df, v.mlo[1])),
+                                                hn::Sub(z, hn::Set(df, v.mlo[2]))),
+                   hn::Set(df, 1.0f / 255.0f));
+}
+
 // Two floats per element: the 8-byte pair at float offset 2 * idx (idx in units of pairs).
 HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
     const DF df;
@@ -183,11 +193,7 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
     if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
     VF m = c.one;
     if constexpr (kMask) {
-        m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
-                                                 hn::Sub(x, hn::Set(df, v.mlo[0])),
-                                                 hn::Sub(y, hn::Set(df, v.mlo[1])),
-                                                 hn::Sub(z, hn::Set(df, v.mlo[2]))),
-                    hn::Set(df, 1.0f / 255.0f));
+        m = mask_at(v, x, y, z);
         valid = hn::And(valid, hn::Gt(m, c.zero));
     }
     if (hn::AllFalse(df, valid)) return false;
@@ -290,11 +296,7 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     VF m = c.one;
     if constexpr (kMask) {
         VF x = px(fi, c.sx, c.px, 0), y = px(fi, c.sy, c.py, 1), z = px(fi, c.sz, c.pz, 2);
-        m = hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
-                                                 hn::Sub(x, hn::Set(df, v.mlo[0])),
-                                                 hn::Sub(y, hn::Set(df, v.mlo[1])),
-                                                 hn::Sub(z, hn::Set(df, v.mlo[2]))),
-                    hn::Set(df, 1.0f / 255.0f));
+        m = mask_at(v, x, y, z);
         valid = hn::And(valid, hn::Gt(m, c.zero));
     }
     if (hn::AllFalse(df, valid)) return false;

@@ -181,6 +181,20 @@ inline float nearest(const T* d, int64_t sy, int64_t sz, const int dims[3], floa
     return static_cast<float>(d[k * sz + j * sy + i]);
 }
 
+// Adds one classified sample (colour c, step opacity alpha, optical depth tau) to slot j,
+// combined with what the slot holds by the overlap mode (Slots in kernel.h).
+inline void add_to_slot(Slots& s, int j, OverlapMode mode, float alpha, float tau, float cr, float cg,
+                        float cb) {
+    const float w = mode == OverlapMode::Sequential ? (1.0f - s.w[j]) * alpha
+                    : mode == OverlapMode::Weighted ? alpha
+                                                    : tau;
+    s.r[j] += w * cr;
+    s.g[j] += w * cg;
+    s.b[j] += w * cb;
+    s.w[j] += w;
+    if (mode != OverlapMode::Sequential) s.t[j] += tau;
+}
+
 template <typename T, bool kLinear, bool kMask>
 void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const T* vox = reinterpret_cast<const T*>(v.voxels);
@@ -232,21 +246,7 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
             }
         }
         if (!(alpha > 0.0f)) continue;
-        const float cr = L.r(idx), cg = L.g(idx), cb = L.b(idx);
-        if (mode == OverlapMode::Sequential) {
-            float w = (1.0f - s.w[j]) * alpha;
-            s.r[j] += w * cr;
-            s.g[j] += w * cg;
-            s.b[j] += w * cb;
-            s.w[j] += w;
-        } else {
-            float w = mode == OverlapMode::Weighted ? alpha : tau;
-            s.r[j] += w * cr;
-            s.g[j] += w * cg;
-            s.b[j] += w * cb;
-            s.w[j] += w;
-            s.t[j] += tau;
-        }
+        add_to_slot(s, j, mode, alpha, tau, L.r(idx), L.g(idx), L.b(idx));
     }
 }
 
@@ -292,10 +292,7 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
         if (!(len > 0)) continue;
         float m = 1.0f;
         if constexpr (kMask) {
-            float x = pos(i, 0) - v.mlo[0], y = pos(i, 1) - v.mlo[1], z = pos(i, 2) - v.mlo[2];
-            m = (kLinear ? trilinear(v.mask, v.msy, v.msz, v.mdims, x, y, z)
-                         : nearest(v.mask, v.msy, v.msz, v.mdims, x, y, z)) *
-                (1.0f / 255.0f);
+            m = sample_mask(v, pos(i, 0), pos(i, 1), pos(i, 2));
             if (!(m > 0.0f)) continue;
         }
         double tau;
@@ -326,21 +323,7 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
         const float ftau = static_cast<float>(tau);
         const float alpha = static_cast<float>(-std::expm1(-tau));
         if (!(alpha > 0.0f)) continue;
-        const int j = run.slot0 + i;
-        if (mode == OverlapMode::Sequential) {
-            float w = (1.0f - s.w[j]) * alpha;
-            s.r[j] += w * cr;
-            s.g[j] += w * cg;
-            s.b[j] += w * cb;
-            s.w[j] += w;
-        } else {
-            float w = mode == OverlapMode::Weighted ? alpha : ftau;
-            s.r[j] += w * cr;
-            s.g[j] += w * cg;
-            s.b[j] += w * cb;
-            s.w[j] += w;
-            s.t[j] += ftau;
-        }
+        add_to_slot(s, run.slot0 + i, mode, alpha, ftau, cr, cg, cb);
     }
 }
 
@@ -544,21 +527,16 @@ Frame camera_frame(const Camera& cam, int w, int h) {
 // Tables are rebuilt only when their inputs change (a transfer-function edit, a new step):
 // building one costs 4096 evaluations of the piecewise-linear functions and of log/exp, which
 // would dominate the frame time of small or distant volumes.
-// The bytes of a transfer function and of the numbers a table built from it depends on: a
-// cache key that changes with any edit.
-std::string tf_key(const TransferFunction& tf, std::initializer_list<double> extra) {
-    std::string key;
-    auto put = [&](double x) { key.append(reinterpret_cast<const char*>(&x), sizeof x); };
-    for (double x : extra) put(x);
-    put(tf.unit_distance);
-    for (const auto& p : tf.color) put(p.x), put(p.r), put(p.g), put(p.b);
-    put(-1);
-    for (const auto& p : tf.opacity) put(p.x), put(p.a);
+// A cache key: the transfer function's (TransferFunction::cache_key) and the numbers a table
+// built from it depends on.
+std::string table_key(const std::string& tf_key, std::initializer_list<double> extra) {
+    std::string key = tf_key;
+    for (double x : extra) key.append(reinterpret_cast<const char*>(&x), sizeof x);
     return key;
 }
 
-Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
-    const std::string key = tf_key(tf, {ds, double(n), g.rescale_slope, g.rescale_intercept});
+Lut cached_lut(const TransferFunction& tf, const std::string& tf_key, const Grid& g, double ds, int n) {
+    const std::string key = table_key(tf_key, {ds, double(n), g.rescale_slope, g.rescale_intercept});
     static std::mutex mu;
     static std::map<std::string, Lut> cache;
     {
@@ -574,8 +552,9 @@ Lut cached_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
 }
 
 // Pre-integration tables likewise: n^2 segment integrals, rebuilt on a TF edit or a new step.
-std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferFunction& tf, double ds, int n) {
-    const std::string key = tf_key(tf, {ds, double(n)});
+std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferFunction& tf,
+                                                                 const std::string& tf_key, double ds, int n) {
+    const std::string key = table_key(tf_key, {ds, double(n)});
     static std::mutex mu;
     static std::map<std::string, std::shared_ptr<const PreintegrationTable>> cache;
     {
@@ -699,7 +678,7 @@ struct VisEntry {
     size_t count = 0;
 };
 
-void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
+void brick_visibility(const RenderVolume& v, const std::string& tf_key, VolumeSetup& s) {
     auto b = bricks_for(v);
     for (int a = 0; a < 3; ++a) {
         s.bdims[a] = b->bdims[a];
@@ -708,7 +687,7 @@ void brick_visibility(const RenderVolume& v, VolumeSetup& s) {
     const Grid& g = *v.grid;
     static std::mutex mu;
     static std::map<std::pair<const BrickData*, std::string>, VisEntry> cache;
-    auto key = std::make_pair(b.get(), tf_key(v.tf, {g.rescale_slope, g.rescale_intercept}));
+    auto key = std::make_pair(b.get(), table_key(tf_key, {g.rescale_slope, g.rescale_intercept}));
     size_t visible = 0;
     bool found = false;
     {
@@ -791,10 +770,11 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
             s.msz = static_cast<int64_t>(cs[0]) * cs[1];
             s.mask_bytes = v.mask->size();
         }
-        s.lut = cached_lut(v.tf, g, st.sample_distance, st.lut_size);
+        const std::string tf_key = v.tf.cache_key();
+        s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size);
         if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
             s.seg = 2;
-            s.pre = cached_preintegration(v.tf, st.sample_distance, st.preintegration_size);
+            s.pre = cached_preintegration(v.tf, tf_key, st.sample_distance, st.preintegration_size);
         } else if (st.integrator == Integrator::Trapezoid) {
             s.seg = 1;
         }
@@ -808,7 +788,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         // and (except 8-bit, which guards its reads) x pairs that stay inside each row.
         bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
                        g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
-        brick_visibility(v, s);
+        brick_visibility(v, tf_key, s);
         s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
                  (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
                  (!s.mask || s.mask_bytes >= 4) &&

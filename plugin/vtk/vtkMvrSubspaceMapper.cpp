@@ -230,8 +230,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     st.integrator = static_cast<mvr::Integrator>(this->Integrator);
     st.tolerance = this->Tolerance;
 
-    const bool gl_can = st.integrator == mvr::Integrator::Exponential ||
-                        st.integrator == mvr::Integrator::Preintegrated;
+    const bool gl_can = mvr::gl::supports_integrator(st.integrator);
     if (this->Backend == GL && !gl_can && !in.warned_integrator) {
         vtkWarningMacro(<< "mvr: the GL backend has no " << mvr::integrator_name(st.integrator)
                         << " integrator; rendering on the CPU");

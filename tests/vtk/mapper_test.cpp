@@ -107,6 +107,17 @@ void configure(vtkMvrSubspaceMapper* m, const Scene& s) {
     m->SetTerminationOpacity(s.plan.settings.termination);
 }
 
+// The scene's volumes as one vtkMultiVolume drawn by `m` (configured from the scene) in w,
+// seen with the scene's camera; the VTK objects live as long as the returned parts.
+vtkconv::VtkVolumes show_scene(Window& w, const Scene& s, vtkMvrSubspaceMapper* m) {
+    configure(m, s);
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, m);
+    w.ren->AddVolume(parts.multi);
+    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+    w.ren->ResetCameraClippingRange();
+    return parts;
+}
+
 }  // namespace
 
 class MapperTest : public ::testing::Test {
@@ -127,11 +138,7 @@ TEST_F(MapperTest, MultiVolumeGivesTheSamePixelsAsMvrRender) {
     Image expect = opaque(render_scene(s));
     Window w(160, 160);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
-    configure(mapper, s);
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
-    w.ren->AddVolume(parts.multi);
-    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
-    w.ren->ResetCameraClippingRange();
+    auto parts = show_scene(w, s, mapper);
     Image got = w.grab();
     ImageError e = image_error(got, expect);
     // Only the 8-bit framebuffer differs: at most one step of 1/255 per channel.
@@ -186,11 +193,7 @@ TEST_F(MapperTest, TissueMasksMatchMvrRender) {
     Image expect = opaque(render_scene(s));
     Window w(96, 96);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
-    configure(mapper, s);
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
-    w.ren->AddVolume(parts.multi);
-    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
-    w.ren->ResetCameraClippingRange();
+    auto parts = show_scene(w, s, mapper);
     ImageError e = image_error(w.grab(), expect);
     EXPECT_LE(e.max_abs, 2.01 / 255) << e.str();
     EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
@@ -220,11 +223,7 @@ TEST_F(MapperTest, IntegratorsAndPerPortPreintegrationReachTheKernel) {
 
     Window w(128, 128);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
-    configure(mapper, s);
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
-    w.ren->AddVolume(parts.multi);
-    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
-    w.ren->ResetCameraClippingRange();
+    auto parts = show_scene(w, s, mapper);
     mapper->SetPreintegrated(0, true);
     EXPECT_TRUE(mapper->GetPreintegrated(0));
     EXPECT_FALSE(mapper->GetPreintegrated(1));
@@ -287,11 +286,7 @@ TEST_F(MapperTest, GeometryBehindShowsThroughTransparentParts) {
     Window w(96, 96);
     w.ren->SetBackground(1, 1, 1);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
-    configure(mapper, s);
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
-    w.ren->AddVolume(parts.multi);
-    vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
-    w.ren->ResetCameraClippingRange();
+    auto parts = show_scene(w, s, mapper);
     const float white[3] = {1, 1, 1};
     ImageError e = image_error(w.grab(), over_background(premult, white));
     EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();

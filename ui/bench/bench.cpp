@@ -28,6 +28,7 @@
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
 #include "plugin/vtk/vtk_scene.h"
+#include "ui/bench/measure.h"
 #include "ui/bench/plot.h"
 #include "ui/scene/builders.h"
 
@@ -36,24 +37,6 @@ namespace mvr {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-std::string cpu_name() {
-    std::ifstream in("/proc/cpuinfo");
-    std::string line;
-    while (std::getline(in, line))
-        if (line.rfind("model name", 0) == 0) {
-            auto p = line.find(':');
-            return p == std::string::npos ? line : line.substr(p + 2);
-        }
-    return "unknown CPU";
-}
 
 // The camera of frame f: the base camera turned about its view up around the focal point,
 // 1.5 degrees per frame, so every frame sees the scene from a new angle.

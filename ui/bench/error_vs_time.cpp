@@ -1,4 +1,5 @@
 #include "ui/bench/error_vs_time.h"
+#include "ui/bench/measure.h"
 
 #include <algorithm>
 #include <chrono>
@@ -13,15 +14,6 @@
 #include "ui/scene/scene.h"
 
 namespace mvr {
-
-namespace {
-
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? 0 : v[v.size() / 2];
-}
-
-}  // namespace
 
 void mark_pareto_front(std::vector<EvtRow>& rows, double tol) {
     for (auto& a : rows) {

@@ -13,6 +13,7 @@
 
 #include "plugin/base/error.h"
 #include "ui/bench/error_vs_time.h"
+#include "ui/bench/measure.h"
 #include "ui/bench/plot.h"
 #include "ui/scene/scene.h"
 #include "ui/scene/stability.h"
@@ -24,24 +25,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-double median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-std::string cpu_model() {
-    std::ifstream in("/proc/cpuinfo");
-    std::string line;
-    while (std::getline(in, line))
-        if (line.rfind("model name", 0) == 0) {
-            auto p = line.find(':');
-            return p == std::string::npos ? line : line.substr(p + 2);
-        }
-    return "unknown CPU";
-}
 
 std::string fmt(const char* f, double x) {
     char buf[64];
@@ -317,7 +300,7 @@ WpReport run_work_precision(const WpOptions& o, std::ostream& log) {
         rep.convergence = measure_convergence();
         rep.adaptive_8x8 = measure_adaptive(tolerances);
     }
-    rep.machine = cpu_model() + ", " + std::to_string(rep.threads) + " hardware threads (all used), CPU kernel " +
+    rep.machine = cpu_name() + ", " + std::to_string(rep.threads) + " hardware threads (all used), CPU kernel " +
                   (simd.empty() ? std::string("?") : simd);
     rep.seconds = since(t_start);
     return rep;

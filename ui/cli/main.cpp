@@ -17,6 +17,7 @@
 #include "loaders/image_io.h"
 #include "loaders/phantom/phantom.h"
 #include "plugin/base/error.h"
+#include "plugin/vtk/gl/gl_renderer.h"
 #include "ui/cli/progress.h"
 #include "ui/cli/render_gl.h"
 #include "ui/scene/png.h"
@@ -168,8 +169,7 @@ int cmd_render(const Args& a) {
         a.flag("--reference") ? "cpu" : cli::choose_backend(be ? *be : s.desc.backend, &note);
     if (!note.empty()) std::fprintf(stderr, "mvr: %s\n", note.c_str());
     std::string used = backend;
-    if (backend == "gl" && (s.plan.settings.integrator == Integrator::Trapezoid ||
-                            s.plan.settings.integrator == Integrator::Adaptive)) {
+    if (backend == "gl" && !gl::supports_integrator(s.plan.settings.integrator)) {
         std::fprintf(stderr, "mvr: the GL backend has no %s integrator; rendering on the CPU\n",
                      integrator_name(s.plan.settings.integrator));
         used = "cpu";

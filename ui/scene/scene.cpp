@@ -755,10 +755,9 @@ std::string RenderPlan::str() const {
             pre += (pre.empty() ? "" : ", ") + v.name;
     if (settings.integrator == Integrator::Adaptive) {
         std::snprintf(buf, sizeof buf,
-                      "integrator: adaptive, tolerance %.3g (steps between %.3g mm and 4x the sample "
-                      "distance, never more than a voxel)%s\n",
-                      settings.tolerance, settings.sample_distance / 256, backend == "cpu" ? "" :
-                      "; the GL backend has no adaptive integrator: scenes that ask for it render on the CPU");
+                      "integrator: adaptive, tolerance %.3g (steps from 1/256 of the sample distance or "
+                      "voxel, whichever is smaller, to half a voxel, at most 4 sample distances)\n",
+                      settings.tolerance);
         s += buf;
     } else {
         s += std::string("integrator: ") + integrator_name(settings.integrator == Integrator::Preintegrated
@@ -770,6 +769,10 @@ std::string RenderPlan::str() const {
             s += "; no volume pre-integrated: no tables built, no shader code for it";
         s += "\n";
     }
+    if (backend != "cpu" && (settings.integrator == Integrator::Trapezoid ||
+                             settings.integrator == Integrator::Adaptive))
+        s += std::string("the GL backend has no ") + integrator_name(settings.integrator) +
+             " integrator: this scene renders on the CPU\n";
     return s;
 }
 

@@ -92,18 +92,8 @@ struct Hasher {
 // Everything a table depends on: a TF edit changes this key, and only the tables are redone.
 uint64_t table_key(const RenderVolume& v, const RenderSettings& st) {
     Hasher h;
-    for (const auto& c : v.tf.color) {
-        h.num(c.x);
-        h.num(c.r);
-        h.num(c.g);
-        h.num(c.b);
-    }
-    h.num(-1);
-    for (const auto& o : v.tf.opacity) {
-        h.num(o.x);
-        h.num(o.a);
-    }
-    h.num(v.tf.unit_distance);
+    const std::string tf = v.tf.cache_key();
+    h.bytes(tf.data(), tf.size());
     h.num(st.sample_distance);
     h.num(st.lut_size);
     h.num(v.grid->rescale_slope);
@@ -115,18 +105,8 @@ uint64_t table_key(const RenderVolume& v, const RenderSettings& st) {
 // rescaled scalars), the step and the entries per axis.
 uint64_t preintegration_key(const RenderVolume& v, const RenderSettings& st) {
     Hasher h;
-    for (const auto& c : v.tf.color) {
-        h.num(c.x);
-        h.num(c.r);
-        h.num(c.g);
-        h.num(c.b);
-    }
-    h.num(-1);
-    for (const auto& o : v.tf.opacity) {
-        h.num(o.x);
-        h.num(o.a);
-    }
-    h.num(v.tf.unit_distance);
+    const std::string tf = v.tf.cache_key();
+    h.bytes(tf.data(), tf.size());
     h.num(st.sample_distance);
     h.num(st.preintegration_size);
     return h.h;
@@ -599,10 +579,16 @@ void GlRenderer::release(vtkWindow* win) {
     impl_->window = nullptr;
 }
 
+bool supports_integrator(Integrator i) {
+    return i == Integrator::Exponential || i == Integrator::Preintegrated;
+}
+
 void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVolume>& volumes,
                          const RenderSettings& st) {
     Impl& m = *impl_;
     if (!win) fail("GL backend: no OpenGL render window");
+    if (!supports_integrator(st.integrator))
+        fail(std::string("GL backend: no ") + integrator_name(st.integrator) + " integrator (CPU only)");
     if (!(st.sample_distance > 0) || !std::isfinite(st.sample_distance))
         fail("GL backend: sample distance must be a positive number");
     if (st.lut_size < 1) fail("GL backend: table size must be positive");

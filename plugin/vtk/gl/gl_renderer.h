@@ -55,6 +55,10 @@ struct GlCounters {
     std::string str() const;
 };
 
+// The integrators the GL programs implement: exponential and pre-integrated segments. The
+// CLI and the mapper render the others (trapezoid, adaptive) on the CPU; prepare() refuses them.
+bool supports_integrator(Integrator i);
+
 class GlRenderer {
   public:
     GlRenderer();

@@ -224,6 +224,15 @@ std::string literal(double v) {
     return buf;
 }
 
+// A volume's grid and mask page exist in the plan.
+void check_volume(const ProgramPlan& plan, size_t v) {
+    const VolumePlan& vp = plan.volumes[v];
+    if (vp.grid < 0 || vp.grid >= static_cast<int>(plan.grids.size()))
+        fail("GLSL program: volume " + std::to_string(v) + " has no grid");
+    if (vp.mask_page >= plan.mask_pages)
+        fail("GLSL program: volume " + std::to_string(v) + " has a mask on a missing page");
+}
+
 }  // namespace
 
 std::vector<std::string> shader_file_names() {
@@ -289,13 +298,7 @@ std::string fragment_source(const ProgramPlan& plan) {
         // per volume; MVR_NUM_VOLUMES sizes the per-ray arrays.
         defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 14\n"
                        : "#define MVR_VOLUME_TEXELS 10\n";
-        for (size_t v = 0; v < n; ++v) {
-            const VolumePlan& vp = plan.volumes[v];
-            if (vp.grid < 0 || vp.grid >= static_cast<int>(plan.grids.size()))
-                fail("GLSL program: volume " + std::to_string(v) + " has no grid");
-            if (vp.mask_page >= plan.mask_pages)
-                fail("GLSL program: volume " + std::to_string(v) + " has a mask on a missing page");
-        }
+        for (size_t v = 0; v < n; ++v) check_volume(plan, v);
         std::string fetch_cases, mask_cases;
         for (size_t g = 0; g < plan.grids.size(); ++g) {
             const std::string G = std::to_string(g);
@@ -329,10 +332,7 @@ std::string fragment_source(const ProgramPlan& plan) {
     std::string volumes, setup, ranges, runs, selects, ones;
     for (size_t v = 0; v < n; ++v) {
         const VolumePlan& vp = plan.volumes[v];
-        if (vp.grid < 0 || vp.grid >= static_cast<int>(plan.grids.size()))
-            fail("GLSL program: volume " + std::to_string(v) + " has no grid");
-        if (vp.mask_page >= plan.mask_pages)
-            fail("GLSL program: volume " + std::to_string(v) + " has a mask on a missing page");
+        check_volume(plan, v);
         const std::string V = std::to_string(v), G = std::to_string(vp.grid);
         const double to_stored = texel_to_stored(plan.grids[vp.grid].type);
         // Float grids may hold NaN voxels: interpolated by hand, skipping them (no data).

@@ -197,19 +197,7 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
         len = mvrStepA[v].w;
         partial = true;
     }
-    if (!partial && m >= 1.0) {
-        alpha = e.a;
-        tau = aux.y;
-    } else {
-        float a = aux.x * min(m, 1.0);
-        if (a >= 1.0) {
-            alpha = len > 0.0 ? 1.0 : 0.0;
-            tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
-        } else {
-            tau = min(MVR_TAU_MAX, -(len / P.unit) * mvrLog1p(-a));
-            alpha = -mvrExpm1(-tau);
-        }
-    }
+    mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, P.unit, alpha, tau);
     c = e.rgb;
     return alpha > 0.0;
 }

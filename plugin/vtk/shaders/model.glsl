@@ -67,6 +67,29 @@ float alphaFromOpacity(float a, float ds, float u)
     return -mvrExpm1(r * mvrLog1p(-a));
 }
 
+// Step opacity and optical depth of one sample: a full step of an unmasked (or fully
+// masked-in) sample takes the table's values for ds (alphaDs, tauDs); otherwise the model is
+// evaluated for this sample's opacity per unit distance a (times the mask m) and length len:
+// tau = -(len / u) ln(1 - a m), capped at MVR_TAU_MAX so that fully opaque samples keep finite
+// colour weights, alpha = 1 - exp(-tau).
+void mvrStepOptics(float alphaDs, float tauDs, float a, float m, float len, bool partial, float u,
+                   out float alpha, out float tau)
+{
+    if (!partial && m >= 1.0) {
+        alpha = alphaDs;
+        tau = tauDs;
+        return;
+    }
+    float am = a * min(m, 1.0);
+    if (am >= 1.0) {
+        alpha = len > 0.0 ? 1.0 : 0.0;
+        tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
+    } else {
+        tau = min(MVR_TAU_MAX, -(len / u) * mvrLog1p(-am));
+        alpha = -mvrExpm1(-tau);
+    }
+}
+
 // Front-to-back compositing of one sample onto the premultiplied accumulator:
 // C += (1 - A) alpha c, A += (1 - A) alpha.
 void compositeFrontToBack(inout float cr, inout float cg, inout float cb, inout float ca,

@@ -202,24 +202,9 @@ if (isnan(val) || val <= MVR_NO_DATA) {
 }
 
 //@section opacity
-// A full step of an unmasked (or fully masked-in) sample uses the table's alpha and optical
-// depth of ds; otherwise the model is evaluated for this sample's opacity and length:
-// tau = -(len / u) ln(1 - a m), capped at MVR_TAU_MAX so that fully opaque samples keep
-// finite colour weights, alpha = 1 - exp(-tau).
+// Step opacity and optical depth (model.glsl mvrStepOptics).
 vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
-if (!partial && m >= 1.0) {
-    alpha = e.a;
-    tau = aux.y;
-} else {
-    float a = aux.x * min(m, 1.0);
-    if (a >= 1.0) {
-        alpha = len > 0.0 ? 1.0 : 0.0;
-        tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
-    } else {
-        tau = min(MVR_TAU_MAX, -(len / mvrUnit{{V}}) * mvrLog1p(-a));
-        alpha = -mvrExpm1(-tau);
-    }
-}
+mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, mvrUnit{{V}}, alpha, tau);
 
 //@section setup_call
 mvrSetup{{V}}(woff, dir, tmin, tmax);
