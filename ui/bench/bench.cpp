@@ -154,6 +154,11 @@ double measure_throughput(int size, int threads_hint, std::string* simd) {
 
 }  // namespace
 
+bool BenchOptions::runs(const std::string& b) const {
+    if (b != "mvr-cpu" && !vtk) return false;
+    return backends.empty() || std::find(backends.begin(), backends.end(), b) != backends.end();
+}
+
 BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
     BenchReport rep;
     std::vector<Config> configs;
@@ -213,7 +218,8 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             return r;
         };
 
-        {  // mvr CPU backend
+        const size_t first_row = rep.rows.size();
+        if (o.runs("mvr-cpu")) {  // mvr CPU backend
             BenchRow r = row("mvr-cpu");
             r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
             std::vector<double> ms;
@@ -232,7 +238,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             r.floor_ms = samples / o.frames / rep.kernel_throughput * 1e3;
             rep.rows.push_back(r);
         }
-        if (o.vtk) {  // mvr's GL backend: the mapper in a VTK window, like VTK's own
+        if (o.runs("mvr-gl")) {  // mvr's GL backend: the mapper in a VTK window, like VTK's own
             BenchRow r = row("mvr-gl");
             VtkRig rig(o.width, o.height);
             auto m = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
@@ -250,6 +256,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         }
         if (o.vtk && cf.experiment == "distance") {
             for (int separate = 0; separate < 2; ++separate) {
+                if (!o.runs(separate ? "vtk-separate" : "vtk-multivolume")) continue;
                 BenchRow r = row(separate ? "vtk-separate" : "vtk-multivolume");
                 r.correct = !(separate && overlapping);
                 VtkRig rig(o.width, o.height);
@@ -285,7 +292,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
                 rep.rows.push_back(r);
             }
         }
-        for (auto it = rep.rows.end() - (o.vtk ? (cf.experiment == "distance" ? 4 : 2) : 1); it != rep.rows.end(); ++it) {
+        for (auto it = rep.rows.begin() + first_row; it != rep.rows.end(); ++it) {
             std::snprintf(buf, sizeof buf,
                           "%-9s %d cubes gap %5.2f K %3d  %-16s %9.2f ms %8.2f fps  spp %7.2f  rmse %.4f max %.3f%s\n",
                           it->experiment.c_str(), it->count, it->gap, it->k, it->backend.c_str(), it->median_ms,
@@ -373,7 +380,15 @@ std::string BenchReport::table() const {
                           r.backend.c_str(), r.fps, r.samples_per_pixel, r.error.rmse);
             out << buf;
         }
-    out << "\n" << (misses ? "targets NOT met (" + std::to_string(misses) + "):\n" + missed : std::string("all targets met\n"));
+    std::set<std::string> ran;
+    for (const auto& r : rows) ran.insert(r.backend);
+    std::string left_out;
+    for (const char* b : {"mvr-cpu", "mvr-gl", "vtk-multivolume", "vtk-separate"})
+        if (!ran.count(b)) left_out += std::string(left_out.empty() ? "" : ", ") + b;
+    out << "\n";
+    if (!left_out.empty()) out << "a partial run (left out: " << left_out << "): only the targets of what ran were checked\n";
+    out << (misses ? "targets NOT met (" + std::to_string(misses) + "):\n" + missed
+                   : std::string(left_out.empty() ? "all targets met\n" : "no target that was checked was missed\n"));
     return out.str();
 }
 

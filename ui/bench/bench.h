@@ -21,6 +21,9 @@ struct BenchOptions {
     std::vector<int> ks{10, 20, 30, 40, 50, 60, 70, 80, 90, 100};
     int default_k = 40;
     bool vtk = true;  // VTK's own mapper (needs an X display)
+    // Which of mvr-cpu, mvr-gl, vtk-multivolume, vtk-separate run (empty: all).
+    std::vector<std::string> backends;
+    bool runs(const std::string& backend) const;
     int reference_refine = 4;
     std::string out_dir = "bench_out";
 };

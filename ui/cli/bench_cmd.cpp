@@ -1,13 +1,18 @@
 // mvr bench: runs the benchmark and writes its CSV, plots and table.
 //   mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]
+//             [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none]   (a part of it)
 //   mvr bench --error-vs-time SCENE [--quick] [--out DIR] [--size WxH]
 //   mvr bench --work-precision [--quick] [--out DIR] [--figures DIR] [--size WxH] [--scene NAME]...
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "plugin/base/error.h"
 #include "ui/bench/bench.h"
@@ -99,12 +104,41 @@ int cmd_work_precision(int argc, char** argv) {
     return 0;
 }
 
+namespace {
+
+// "a,b,c" as numbers; anything else is an error naming the option.
+std::vector<double> double_list(const std::string& opt, const std::string& v) {
+    std::vector<double> out;
+    std::stringstream ss(v);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+        char* end = nullptr;
+        double x = std::strtod(item.c_str(), &end);
+        if (item.empty() || *end != '\0' || !std::isfinite(x)) fail(opt + ": '" + item + "' is not a number");
+        out.push_back(x);
+    }
+    if (out.empty()) fail(opt + " needs a comma-separated list");
+    return out;
+}
+
+std::vector<int> int_list(const std::string& opt, const std::string& v) {
+    std::vector<int> out;
+    for (double x : double_list(opt, v)) {
+        if (x != std::floor(x) || x < 1 || x > 1000) fail(opt + ": " + v + " must be whole numbers from 1 to 1000");
+        out.push_back(static_cast<int>(x));
+    }
+    return out;
+}
+
+}  // namespace
+
 int cmd_bench(int argc, char** argv) {
     for (int i = 2; i < argc; ++i) {
         if (std::string(argv[i]) == "--error-vs-time") return cmd_error_vs_time(argc, argv);
         if (std::string(argv[i]) == "--work-precision") return cmd_work_precision(argc, argv);
     }
     BenchOptions o;
+    bool gaps_given = false, ks_given = false;
     for (int i = 2; i < argc; ++i) {
         std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -123,9 +157,26 @@ int cmd_bench(int argc, char** argv) {
                 fail("--size must be WxH");
         } else if (a == "--no-vtk") {
             o.vtk = false;
+        } else if (a == "--backends") {
+            std::stringstream ss(value());
+            std::string b;
+            while (std::getline(ss, b, ',')) {
+                if (b != "mvr-cpu" && b != "mvr-gl" && b != "vtk-multivolume" && b != "vtk-separate")
+                    fail("--backends: unknown backend '" + b + "' (mvr-cpu, mvr-gl, vtk-multivolume, vtk-separate)");
+                o.backends.push_back(b);
+            }
+        } else if (a == "--cubes") {
+            o.counts = int_list(a, value());
+        } else if (a == "--gaps") {
+            o.gaps = double_list(a, value());
+            gaps_given = true;
+        } else if (a == "--ks") {
+            std::string v = value();
+            o.ks = v == "none" ? std::vector<int>{} : int_list(a, v);
+            ks_given = true;
         } else {
             fail("unknown bench option " + a +
-                 " (--quick, --out DIR, --frames N, --size WxH, --no-vtk)");
+                 " (--quick, --out DIR, --frames N, --size WxH, --no-vtk, --backends B,.., --cubes N,.., --gaps G,.., --ks K,..|none)");
         }
     }
     if (o.quick) {
@@ -133,8 +184,8 @@ int cmd_bench(int argc, char** argv) {
         o.width = o.height = 96;
         o.frames = std::min(o.frames, 3);
         o.cube_size = 32;
-        o.gaps = {-0.5, 0.0, 2.0};
-        o.ks = {10, 40};
+        if (!gaps_given) o.gaps = {-0.5, 0.0, 2.0};
+        if (!ks_given) o.ks = {10, 40};
         o.reference_refine = 2;
     }
     std::filesystem::create_directories(o.out_dir);

@@ -43,6 +43,7 @@ const char* kUsage =
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
+    "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
     "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
     "                  the stability suite (stiff and extreme cases) and the convergence orders\n"

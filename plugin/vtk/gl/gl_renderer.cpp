@@ -1,10 +1,12 @@
 #include "plugin/vtk/gl/gl_renderer.h"
 
+#include <vtkOpenGLBufferObject.h>
 #include <vtkOpenGLFramebufferObject.h>
 #include <vtkOpenGLQuadHelper.h>
 #include <vtkOpenGLRenderWindow.h>
 #include <vtkOpenGLShaderCache.h>
 #include <vtkOpenGLState.h>
+#include <vtkOpenGLVertexArrayObject.h>
 #include <vtkShaderProgram.h>
 #include <vtkSmartPointer.h>
 #include <vtkTextureObject.h>
@@ -19,6 +21,7 @@
 #include <unordered_map>
 
 #include "plugin/base/error.h"
+#include "plugin/vtk/gl/footprint.h"
 #include "plugin/vtk/gl/mask_atlas.h"
 #include "transfer_functions/preintegration.h"
 
@@ -158,6 +161,7 @@ struct VolumeParams {
     bool pre = false;
     float pre_table[4] = {0, 0, 1, 0}, pre_range[4] = {0, 0, 0, 0};
     float pre_lo[3] = {0, 0, 0}, pre_hi[3] = {0, 0, 0}, rescale[2] = {1, 0};
+    BoxCorners corners;  // the marched box in world coordinates (the draw's footprint)
 };
 
 std::string uname(const char* base, size_t i) { return base + std::to_string(i); }
@@ -173,6 +177,9 @@ struct GlRenderer::Impl {
     struct Program {
         std::string source;
         std::unique_ptr<vtkOpenGLQuadHelper> quad;
+        // The footprint's triangles (vertex buffer `footprint_vbo`) bound to this program's
+        // attributes, made at its first draw.
+        vtkSmartPointer<vtkOpenGLVertexArrayObject> footprint_vao;
     };
 
     vtkWeakPointer<vtkOpenGLRenderWindow> window;
@@ -219,6 +226,9 @@ struct GlRenderer::Impl {
     // Generic programs: the volumes' parameters, a row per volume (generic.glsl).
     vtkSmartPointer<vtkTextureObject> volume_tex;
     int generic_count = kGenericVolumeCount;
+    // What draw() rasterises: the tiles the volumes project to (footprint.h), as triangles
+    // with the quad helper's attributes (NDC position, viewport texture coordinate).
+    vtkSmartPointer<vtkOpenGLBufferObject> footprint_vbo;
     GlCounters counters;
 
     void release_data(vtkWindow* win);
@@ -256,8 +266,10 @@ void GlRenderer::Impl::release_data(vtkWindow* win) {
 
 void GlRenderer::Impl::release_all(vtkWindow* win) {
     release_data(win);
-    for (auto& kv : programs)
+    for (auto& kv : programs) {
         if (kv.second.quad && win) kv.second.quad->ReleaseGraphicsResources(win);
+        if (kv.second.footprint_vao && win) kv.second.footprint_vao->ReleaseGraphicsResources();
+    }
     programs.clear();
     program = nullptr;
     have_plan = false;
@@ -266,6 +278,8 @@ void GlRenderer::Impl::release_all(vtkWindow* win) {
     no_depth = nullptr;
     if (volume_tex && win) volume_tex->ReleaseGraphicsResources(win);
     volume_tex = nullptr;
+    if (footprint_vbo && win) footprint_vbo->ReleaseGraphicsResources();
+    footprint_vbo = nullptr;
     context = nullptr;
 }
 
@@ -689,6 +703,7 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         }
         double lo[3], hi[3];
         v.index_bounds(lo, hi);
+        p.corners = box_corners(v.index_to_world(), lo, hi);
         to_float3(lo, p.lo);
         to_float3(hi, p.hi);
         const Table& t = m.tables[i];
@@ -921,7 +936,47 @@ void GlRenderer::draw(const GlView& view) {
     gs->vtkglDepthMask(GL_FALSE);
     // Premultiplied colour over what is in the framebuffer: C + (1 - A) dst.
     gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-    m.program->quad->Render();
+    // Only the tiles some volume projects to: two triangles per rectangle of footprint().
+    std::vector<BoxCorners> boxes;
+    for (const VolumeParams& p : m.params) boxes.push_back(p.corners);
+    const std::vector<PixelRect> rects = footprint(cam, view.size[0], view.size[1], boxes);
+    std::vector<float> verts;
+    long long pixels = 0;
+    for (const PixelRect& r : rects) {
+        pixels += r.pixels();
+        const float x0 = float(r.x0) / view.size[0], x1 = float(r.x1) / view.size[0];
+        const float y0 = float(r.y0) / view.size[1], y1 = float(r.y1) / view.size[1];
+        for (auto [x, y] : {std::pair{x0, y0}, {x1, y0}, {x1, y1}, {x0, y0}, {x1, y1}, {x0, y1}})
+            verts.insert(verts.end(), {2 * x - 1, 2 * y - 1, x, y});
+    }
+    m.counters.pixels_drawn = pixels;
+    m.counters.viewport_pixels = static_cast<long long>(view.size[0]) * view.size[1];
+    if (!verts.empty()) {
+        if (!m.footprint_vbo) {
+            m.footprint_vbo = vtkSmartPointer<vtkOpenGLBufferObject>::New();
+            m.footprint_vbo->SetType(vtkOpenGLBufferObject::ArrayBuffer);
+        }
+        if (!m.footprint_vbo->Upload(verts, vtkOpenGLBufferObject::ArrayBuffer))
+            fail("GL backend: could not upload the footprint's vertices");
+        Impl::Program& pr = *m.program;
+        if (!pr.footprint_vao) {
+            pr.footprint_vao = vtkSmartPointer<vtkOpenGLVertexArrayObject>::New();
+            pr.footprint_vao->Bind();
+            const int stride = 4 * sizeof(float);
+            if (!pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "ndCoordIn", 0, stride,
+                                                     VTK_FLOAT, 2, false) ||
+                !pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "texCoordIn",
+                                                     2 * sizeof(float), stride, VTK_FLOAT, 2, false)) {
+                pr.footprint_vao->Release();
+                pr.footprint_vao = nullptr;
+                fail("GL backend: could not bind the footprint's vertices to the program");
+            }
+        } else {
+            pr.footprint_vao->Bind();
+        }
+        glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(verts.size() / 4));
+        pr.footprint_vao->Release();
+    }
     for (auto it = active.rbegin(); it != active.rend(); ++it) (*it)->Deactivate();
     ++m.counters.draws;
 }

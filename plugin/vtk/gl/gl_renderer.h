@@ -52,6 +52,8 @@ struct GlCounters {
     int table_uploads = 0;  // transfer-function table textures written
     int preintegration_builds = 0;  // pre-integration tables computed (TF, step or size changed)
     int draws = 0;
+    // The last draw: fragments run (the tiles the volumes project to) and the viewport's pixels.
+    long long pixels_drawn = 0, viewport_pixels = 0;
     std::string str() const;
 };
 

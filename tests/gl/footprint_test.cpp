@@ -1,0 +1,140 @@
+// The GL backend's footprint (plugin/vtk/gl/footprint.h): the rectangles it draws instead of
+// a full-viewport quad. Every pixel whose ray meets a box must lie in exactly one rectangle
+// (a missed pixel would be a hole in the picture, a pixel in two would be blended twice),
+// and pixels far from every box must be left out (the point of it). Pure arithmetic: the
+// pictures themselves are compared with the CPU backend's in agreement_test.cpp.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "plugin/vtk/gl/footprint.h"
+
+using namespace mvr;
+using namespace mvr::gl;
+
+namespace {
+
+// Ray (index space) against the box [lo, hi]: the slab test, in double.
+bool hits(const Ray& r, const Mat4& world_to_index, const double lo[3], const double hi[3]) {
+    Vec3 o = world_to_index.point(r.origin);
+    Vec3 d = world_to_index.point(r.origin + r.dir) - o;
+    double t0 = 0, t1 = INFINITY;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] == 0) {
+            if (o[a] < lo[a] || o[a] > hi[a]) return false;
+            continue;
+        }
+        double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+        t0 = std::max(t0, std::min(ta, tb));
+        t1 = std::min(t1, std::max(ta, tb));
+    }
+    return t1 > t0;
+}
+
+struct Case {
+    Camera cam;
+    std::vector<Mat4> index_to_world;
+    double lo[3] = {-0.5, -0.5, -0.5}, hi[3] = {19.5, 9.5, 29.5};
+};
+
+// How many rectangles hold each pixel (GL rows: y counted from the bottom).
+std::vector<int> coverage(const std::vector<PixelRect>& rects, int w, int h) {
+    std::vector<int> n(static_cast<size_t>(w) * h, 0);
+    for (const PixelRect& r : rects) {
+        EXPECT_GE(r.x0, 0);
+        EXPECT_GE(r.y0, 0);
+        EXPECT_LE(r.x1, w);
+        EXPECT_LE(r.y1, h);
+        EXPECT_LT(r.x0, r.x1);
+        EXPECT_LT(r.y0, r.y1);
+        for (int y = std::max(0, r.y0); y < std::min(h, r.y1); ++y)
+            for (int x = std::max(0, r.x0); x < std::min(w, r.x1); ++x) ++n[static_cast<size_t>(y) * w + x];
+    }
+    return n;
+}
+
+// Checks the footprint of a case; returns the fraction of the viewport it covers.
+double check(const Case& c, int w, int h) {
+    std::vector<BoxCorners> boxes;
+    for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
+    std::vector<PixelRect> rects = footprint(c.cam, w, h, boxes);
+    std::vector<int> n = coverage(rects, w, h);
+    RayGenerator rg(c.cam, w, h);
+    long long covered = 0, hit = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            int k = n[static_cast<size_t>(y) * w + x];
+            EXPECT_LE(k, 1) << "pixel " << x << "," << y << " is in " << k << " rectangles";
+            covered += k > 0;
+            Ray r = rg.pixel_ray(x, h - 1 - y);  // mvr rows count from the top
+            bool any = false;
+            for (const Mat4& m : c.index_to_world) any |= hits(r, inverse(m), c.lo, c.hi);
+            if (any) {
+                ++hit;
+                EXPECT_EQ(k, 1) << "pixel " << x << "," << y << " sees a box but is not drawn";
+            }
+        }
+    EXPECT_GT(hit, 0) << "the case must put a box on screen";
+    return double(covered) / (double(w) * h);
+}
+
+}  // namespace
+
+TEST(Footprint, CoversEveryPixelThatSeesABoxOnceAndLittleElse) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int trial = 0; trial < 40; ++trial) {
+        Case c;
+        c.cam.parallel = trial % 3 == 0;
+        c.cam.focal_point = {10, 5, 15};
+        c.cam.position = c.cam.focal_point + normalize(Vec3{u(rng), u(rng), u(rng)}) * (120 + 60 * u(rng));
+        c.cam.view_up = normalize(Vec3{u(rng), u(rng), 1});
+        c.cam.parallel_scale = 40;
+        int nboxes = 1 + trial % 3;
+        for (int b = 0; b < nboxes; ++b) {
+            Mat4 m = Mat4::translate(Vec3{25.0 * b * u(rng), 25.0 * b * u(rng), 20.0 * b}) *
+                     Mat4::rotate(180 * u(rng), normalize(Vec3{u(rng), u(rng), u(rng) + 2})) *
+                     Mat4::scale(Vec3{1 + 0.5 * u(rng), 1, 1.5});
+            c.index_to_world.push_back(m);
+        }
+        SCOPED_TRACE("trial " + std::to_string(trial));
+        check(c, 96 + trial % 5, 80);
+    }
+}
+
+TEST(Footprint, LeavesOutWhatNoVolumeProjectsTo) {
+    // Two small boxes in opposite corners of the view: most of the viewport is left out.
+    Case c;
+    c.cam.focal_point = {0, 0, 0};
+    c.cam.position = {0, 0, 400};
+    c.cam.view_up = {0, 1, 0};
+    c.index_to_world = {Mat4::translate(Vec3{-90, -90, 0}), Mat4::translate(Vec3{70, 70, 0})};
+    double frac = check(c, 256, 256);
+    EXPECT_LT(frac, 0.12);
+    // Parallel, one box seen face on: the footprint is its square plus at most a tile around.
+    Case p;
+    p.cam.parallel = true;
+    p.cam.parallel_scale = 64;
+    p.cam.focal_point = {0, 0, 0};
+    p.cam.position = {0, 0, 100};
+    p.index_to_world = {Mat4::translate(Vec3{-16, -16, -16})};
+    p.hi[0] = p.hi[1] = p.hi[2] = 31.5;
+    p.lo[0] = p.lo[1] = p.lo[2] = -0.5;
+    frac = check(p, 128, 128);  // the box is 32 of 128 pixels wide: 1/16 of the viewport
+    EXPECT_GT(frac, 1.0 / 16);
+    EXPECT_LE(frac, (48.0 * 48.0) / (128.0 * 128.0));  // one 8-pixel tile on every side
+}
+
+TEST(Footprint, ABoxAroundOrBehindTheCameraCoversTheViewport) {
+    Case c;
+    c.cam.focal_point = {10, 5, 15};
+    c.cam.position = {10, 5, 14};  // inside the box
+    c.index_to_world = {Mat4::identity()};
+    std::vector<BoxCorners> boxes{box_corners(c.index_to_world[0], c.lo, c.hi)};
+    auto rects = footprint(c.cam, 64, 48, boxes);
+    ASSERT_EQ(rects.size(), 1u);
+    EXPECT_EQ(rects[0].pixels(), 64 * 48);
+    check(c, 64, 48);
+    // No boxes: nothing to draw.
+    EXPECT_TRUE(footprint(c.cam, 64, 48, {}).empty());
+}
