@@ -39,8 +39,12 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
             EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
             EXPECT_GT(row.samples_per_pixel, 0);
         }
-        if (row.backend == "vtk-multivolume") EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
-        if (row.backend == "mvr-gl") EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
+        if (row.backend == "vtk-multivolume") {
+            EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
+        }
+        if (row.backend == "mvr-gl") {
+            EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
+        }
     }
     std::string dir = tu::temp_dir("bench");
     write_bench_csv(r, dir + "/bench.csv");

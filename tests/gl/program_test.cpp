@@ -124,7 +124,7 @@ TEST(GlSource, GenericProgramDoesNotGrowWithTheVolumes) {
 
 TEST(GlSource, MasksNanChecksAndInterpolationOnlyWhereNeeded) {
     gl::ProgramPlan p = plan_of(2);
-    p.grids = {{ScalarType::Int16}, {ScalarType::Float32}};
+    p.grids = {{ScalarType::Int16}, {ScalarType::Float32, true}};
     p.mask_pages = 1;
     p.volumes[0].mask_page = 0;
     p.volumes[1].grid = 1;
@@ -137,6 +137,20 @@ TEST(GlSource, MasksNanChecksAndInterpolationOnlyWhereNeeded) {
         << "int16 is read as R16_SNORM and scaled back to stored values";
     EXPECT_NE(src.find("mvrFetchNearest(mvrGrid1, p, mvrGridSize1);"), std::string::npos);
     EXPECT_EQ(gl::fragment_source(plan_of(2)).find("mvrMaskPage"), std::string::npos);
+    // A float grid without NaN voxels is filtered by the texture unit and never checked.
+    p.grids[1].nan = false;
+    p.volumes[1].linear = true;
+    src = gl::fragment_source(p);
+    EXPECT_EQ(count(src, "isnan(val)"), 0u);
+    EXPECT_EQ(src.find("mvrFetchLinearNanSafe(mvrGrid"), std::string::npos);
+    EXPECT_NE(src.find("mvrFetchLinear(mvrGrid1, p, mvrGridInvSize1);"), std::string::npos);
+    p.grids[1].nan = true;
+    EXPECT_NE(gl::fragment_source(p).find("mvrFetchLinearNanSafe(mvrGrid1, p, mvrGridSize1)"), std::string::npos);
+    // The generic program likewise: the NaN test only with a NaN grid.
+    p.generic = true;
+    EXPECT_NE(gl::fragment_source(p).find("#define MVR_NAN_GRIDS"), std::string::npos);
+    p.grids[1].nan = false;
+    EXPECT_EQ(gl::fragment_source(p).find("#define MVR_NAN_GRIDS"), std::string::npos);
 }
 
 TEST(GlSource, EveryVariantIsFilledCompletely) {

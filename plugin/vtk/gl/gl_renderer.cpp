@@ -172,6 +172,7 @@ struct GlRenderer::Impl {
     struct GridTex {
         std::shared_ptr<const Grid> grid;  // keeps the address unique while cached
         vtkSmartPointer<vtkTextureObject> tex;
+        bool nan = false;  // holds NaN voxels (float data; scanned at upload)
         bool used = false;
     };
     struct Program {
@@ -339,6 +340,14 @@ void GlRenderer::Impl::upload_grid(GridTex& g) {
             data = widened.data();
             vtk_type = VTK_FLOAT;
             break;
+    }
+    // NaN voxels (float data): only then does the program interpolate by hand (GridPlan::nan).
+    g.nan = false;
+    if (grid.type == ScalarType::Float32 || grid.type == ScalarType::Float64) {
+        size_t nans = 0;
+        double lo, hi;
+        grid.value_range(&lo, &hi, &nans);
+        g.nan = nans > 0;
     }
     tex->SetDataType(tex->GetDefaultDataType(vtk_type));
     if (!tex->Create3DFromRaw(grid.dims[0], grid.dims[1], grid.dims[2], 1, vtk_type,
@@ -647,7 +656,6 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         if (grid_index.count(g)) continue;
         grid_index[g] = static_cast<int>(m.grid_order.size());
         m.grid_order.push_back(g);
-        plan.grids.push_back({g->type});
         Impl::GridTex& gt = m.grids[g];
         if (!gt.tex) {
             gt.grid = v->grid;
@@ -659,6 +667,7 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
             }
         }
         gt.used = true;
+        plan.grids.push_back({g->type, gt.nan});
     }
     for (auto it = m.grids.begin(); it != m.grids.end();) {
         if (it->second.used) {

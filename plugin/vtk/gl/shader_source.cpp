@@ -91,7 +91,7 @@ std::string ProgramPlan::str() const {
     s += "\n";
     for (size_t g = 0; g < grids.size(); ++g)
         s += "  grid " + std::to_string(g) + ": " + scalar_name(grids[g].type) + " as " +
-             texel_format_name(texel_format(grids[g].type)) + "\n";
+             texel_format_name(texel_format(grids[g].type)) + (grids[g].nan ? ", with NaN voxels" : "") + "\n";
     if (mask_pages) s += "  mask atlas pages: " + std::to_string(mask_pages) + "\n";
     if (table_wrap) s += "  transfer-function tables wrap over texture rows\n";
     for (size_t v = 0; v < volumes.size(); ++v) {
@@ -296,23 +296,37 @@ std::string fragment_source(const ProgramPlan& plan) {
     if (plan.is_generic()) {
         // One loop over the volumes (generic.glsl): per grid and per mask page a case, nothing
         // per volume; MVR_NUM_VOLUMES sizes the per-ray arrays.
+        bool any_nan = false;
+        for (const GridPlan& g : plan.grids) any_nan |= g.nan;
+        if (any_nan) defines += "#define MVR_NAN_GRIDS\n";
+        if (plan.mask_pages > 0) defines += "#define MVR_MASKS\n";  // some volume has a mask
         defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 14\n"
                        : "#define MVR_VOLUME_TEXELS 10\n";
         for (size_t v = 0; v < n; ++v) check_volume(plan, v);
         std::string fetch_cases, mask_cases;
+        bool any_linear = false, any_nearest = false;
+        for (const VolumePlan& vp : plan.volumes) (vp.linear ? any_linear : any_nearest) = true;
+        const bool one_way = !(any_linear && any_nearest);
         for (size_t g = 0; g < plan.grids.size(); ++g) {
             const std::string G = std::to_string(g);
             const double to_stored = texel_to_stored(plan.grids[g].type);
             const std::string scale = to_stored != 1.0 ? " * " + literal(to_stored) : "";
-            std::string linear = plan.grids[g].type == ScalarType::Float32
+            std::string linear = plan.grids[g].nan
                                      ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
                                      : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
             std::string nearest = "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")";
-            fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
-                                {{"G", G}, {"LINEAR", linear + scale}, {"NEAREST", nearest + scale}});
+            if (one_way)
+                fetch_cases += fill("generic.glsl:fetch_case_one", section("generic.glsl", "fetch_case_one"),
+                                    {{"G", G},
+                                     {"HOW", any_linear ? "trilinear" : "nearest voxel"},
+                                     {"FETCH", (any_linear ? linear : nearest) + scale}});
+            else
+                fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
+                                    {{"G", G}, {"LINEAR", linear + scale}, {"NEAREST", nearest + scale}});
         }
+        const char* mask_section = !one_way ? "mask_case" : any_linear ? "mask_case_linear" : "mask_case_nearest";
         for (int p = 0; p < plan.mask_pages; ++p)
-            mask_cases += fill("generic.glsl:mask_case", section("generic.glsl", "mask_case"),
+            mask_cases += fill(std::string("generic.glsl:") + mask_section, section("generic.glsl", mask_section),
                                {{"P", std::to_string(p)}});
         std::string vols = fill("generic.glsl:volumes", section("generic.glsl", "volumes"), {},
                                 {{"FETCH_CASES", fetch_cases}, {"MASK_CASES", mask_cases}});
@@ -336,7 +350,7 @@ std::string fragment_source(const ProgramPlan& plan) {
         const std::string V = std::to_string(v), G = std::to_string(vp.grid);
         const double to_stored = texel_to_stored(plan.grids[vp.grid].type);
         // Float grids may hold NaN voxels: interpolated by hand, skipping them (no data).
-        const bool nan_grid = plan.grids[vp.grid].type == ScalarType::Float32;
+        const bool nan_grid = plan.grids[vp.grid].nan;
         std::string fetch = !vp.linear ? "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
                             : nan_grid ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
                                        : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
@@ -352,11 +366,9 @@ std::string fragment_source(const ProgramPlan& plan) {
                         section("volume.glsl", vp.linear ? "mask_linear" : "mask_nearest"), values)
                  : "";
         Values inner;
-        inner["NAN_CHECK"] = plan.grids[vp.grid].type == ScalarType::Float32 ||
-                                     plan.grids[vp.grid].type == ScalarType::Float64
-                                 ? section("volume.glsl", "nan_check")
-                                 : "";
-        inner["OPACITY"] = fill("volume.glsl:opacity", section("volume.glsl", "opacity"), values);
+        inner["NAN_CHECK"] = nan_grid ? section("volume.glsl", "nan_check") : "";
+        const char* opacity = mask ? "opacity" : "opacity_unmasked";
+        inner["OPACITY"] = fill(std::string("volume.glsl:") + opacity, section("volume.glsl", opacity), values);
         slots["PRE_DECL"] =
             vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values)
                              : "";

@@ -30,7 +30,11 @@ const char* texel_format_name(TexelFormat f);
 
 struct GridPlan {
     ScalarType type = ScalarType::Int16;
-    bool operator==(const GridPlan& o) const { return type == o.type; }
+    // The grid holds NaN voxels (float data only): its samples interpolate the valid corners
+    // by hand and are checked for no data. A float grid without NaN is filtered by the
+    // texture unit like any other, with no per-sample check (the renderer scans it once).
+    bool nan = false;
+    bool operator==(const GridPlan& o) const { return type == o.type && nan == o.nan; }
 };
 
 struct VolumePlan {

@@ -22,8 +22,11 @@
 // constants): mvrFetchG and mvrFetchMaskG pick one by an if per grid or page, which are few.
 //
 // Slots of section "volumes":
-//   FETCH_CASES  per grid (section "fetch_case"): return its value at p when grid == {{G}}.
-//   MASK_CASES   per mask page (section "mask_case"): likewise for the masks.
+//   FETCH_CASES  per grid (section "fetch_case"): return its value at p when grid == {{G}};
+//                "fetch_case_one" when every volume interpolates alike (all trilinear or
+//                all nearest), which leaves out the other read.
+//   MASK_CASES   per mask page (section "mask_case", or "mask_case_linear" /
+//                "mask_case_nearest" likewise): the same for the masks.
 // Section "march" takes OVERLAP (march_subspace.glsl "sequential" or "mixture").
 
 //@section volumes
@@ -148,12 +151,14 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
     int kb = mvrKbA[v];
     vec3 p = clamp(mvrP0A[v].xyz + float(k - kb) * mvrStepA[v].xyz, P.lo, P.hi);
     float m = 1.0;
+#ifdef MVR_MASKS
     if (P.page >= 0) {
         m = mvrFetchMaskG(P.page, P.linear, p - P.mlo, P.mmax, P.moff);
         if (!(m > 0.0)) {
             return false;
         }
     }
+#endif
 #ifdef MVR_PREINTEGRATION
     if (P.pre) {
         // volume.glsl classify_pre, generic.
@@ -181,9 +186,11 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
     }
 #endif
     float val = mvrFetchG(P.grid, P.linear, p);
+#ifdef MVR_NAN_GRIDS
     if (isnan(val) || val <= MVR_NO_DATA) {
-        return false;
+        return false;  // only grids with NaN voxels can give these (GridPlan::nan)
     }
+#endif
     int idx = int(clamp(val * P.lut.x + P.lut.y, 0.0, P.lut.z));
     vec4 e = mvrTableFetch(idx, P.rows.x);
     vec4 aux = mvrTableFetch(idx, P.rows.y);
@@ -197,7 +204,11 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
         len = mvrStepA[v].w;
         partial = true;
     }
+#ifdef MVR_MASKS
     mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, P.unit, alpha, tau);
+#else
+    mvrStepOpticsUnmasked(e.a, aux.y, aux.x, len, partial, alpha, tau);
+#endif
     c = e.rgb;
     return alpha > 0.0;
 }
@@ -220,11 +231,28 @@ if (grid == {{G}}) {
     return {{NEAREST}};
 }
 
+//@section fetch_case_one
+// Every volume of the plan reads its grid the same way ({{HOW}}): no test, one read (a
+// CPU rasteriser such as llvmpipe runs both sides of a branch).
+if (grid == {{G}}) {
+    return {{FETCH}};
+}
+
 //@section mask_case
 if (page == {{P}}) {
     if (linear) {
         return mvrFetchMaskLinear(mvrMaskPage{{P}}, q, qmax, offset, mvrMaskPageInvSize{{P}});
     }
+    return mvrFetchMaskNearest(mvrMaskPage{{P}}, q, qmax, offset);
+}
+
+//@section mask_case_linear
+if (page == {{P}}) {
+    return mvrFetchMaskLinear(mvrMaskPage{{P}}, q, qmax, offset, mvrMaskPageInvSize{{P}});
+}
+
+//@section mask_case_nearest
+if (page == {{P}}) {
     return mvrFetchMaskNearest(mvrMaskPage{{P}}, q, qmax, offset);
 }
 
@@ -274,6 +302,7 @@ void mvrMarch()
             MvrVolume P = mvrLoadVolume(only);
             bool done = false;
             for (int k = s0; k <= e && !done; k += 4) {
+                mvrKeepLevels();
                 done = mvrSampleG(only, P, k) || (k + 1 <= e && mvrSampleG(only, P, k + 1)) ||
                        (k + 2 <= e && mvrSampleG(only, P, k + 2)) ||
                        (k + 3 <= e && mvrSampleG(only, P, k + 3));

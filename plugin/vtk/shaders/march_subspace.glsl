@@ -132,6 +132,7 @@ bool mvrComposeSlots(int n)
             continue;
         }
         float tau = a >= 1.0 ? MVR_TAU_MAX : -mvrLog1p(-a);
+        mvrKeepLevels();
         if (mvrAccumulate(slot.rgb, a, tau)) {
             return true;
         }
@@ -173,6 +174,7 @@ bool mvrComposeSlots(int n)
             continue;
         }
         float alpha = -mvrExpm1(-tau);
+        mvrKeepLevels();
         if (mvrAccumulate(slot.rgb * (alpha / slot.a), alpha, tau)) {
             return true;
         }

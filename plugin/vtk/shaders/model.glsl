@@ -90,6 +90,26 @@ void mvrStepOptics(float alphaDs, float tauDs, float a, float m, float len, bool
     }
 }
 
+// mvrStepOptics for a volume without a mask (m = 1): a partial step of length len has the
+// optical depth of the full step scaled, tau = tauDs len / ds (the same -(len / u) ln(1 - a)),
+// so only alpha = 1 - exp(-tau) is evaluated, not the logarithm. An opaque sample (a >= 1)
+// stays opaque over any length > 0, as in mvrStepOptics.
+void mvrStepOpticsUnmasked(float alphaDs, float tauDs, float a, float len, bool partial,
+                           out float alpha, out float tau)
+{
+    alpha = alphaDs;
+    tau = tauDs;
+    if (partial) {
+        if (a >= 1.0) {
+            alpha = len > 0.0 ? 1.0 : 0.0;
+            tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
+        } else {
+            tau = min(MVR_TAU_MAX, tauDs * (len / mvrDs));
+            alpha = -mvrExpm1(-tau);
+        }
+    }
+}
+
 // Front-to-back compositing of one sample onto the premultiplied accumulator:
 // C += (1 - A) alpha c, A += (1 - A) alpha.
 void compositeFrontToBack(inout float cr, inout float cg, inout float cb, inout float ca,
@@ -138,6 +158,17 @@ void mvrFold1()
     }
 }
 
+// Folds a full level 1 into level 2. The loops call it once per iteration, before their
+// (at most four) mvrAccumulate calls, so level 1 holds at most 67 terms; not per sample: a
+// CPU rasteriser (llvmpipe) runs the code of every branch whether a lane takes it or not,
+// and the folds' exponentials would cost every sample.
+void mvrKeepLevels()
+{
+    if (mvrL1N >= 64) {
+        mvrFold1();
+    }
+}
+
 // Composites one sample (premultiplied colour pc = alpha c, opacity alpha, optical depth
 // tau = -ln(1 - alpha)) behind what the ray holds; true when the ray's opacity reached
 // mvrTermination (its depth reached mvrTauStop = -ln(1 - termination)).
@@ -146,9 +177,7 @@ bool mvrAccumulate(vec3 pc, float alpha, float tau)
     mvrL1.rgb += mvrL1T * pc;
     mvrL1T *= 1.0 - alpha;
     mvrL1.a += tau;
-    if (++mvrL1N == 64) {
-        mvrFold1();
-    }
+    ++mvrL1N;
     return mvrL3.a + mvrL2.a + mvrL1.a >= mvrTauStop;
 }
 

@@ -21,7 +21,8 @@
 //               (section "mask_linear" or "mask_nearest"); empty without a mask.
 //   OPACITY     must set alpha (the opacity of this sample over its segment length len) and
 //               tau (its optical depth, which the ray accumulates) from the table entry e,
-//               the mask m and len: section "opacity".
+//               the mask m and len: section "opacity", or "opacity_unmasked" for a volume
+//               without a mask (no logarithm for its partial first and last samples).
 
 //@section grid_decl
 // CT grid {{G}}: {{DESC}}.
@@ -110,6 +111,7 @@ bool mvrSample{{V}}(int k)
 bool mvrDirect{{V}}(int k0, int k1)
 {
     for (int k = k0; k <= k1; k += 4) {
+        mvrKeepLevels();
         if (mvrSample{{V}}(k) || (k + 1 <= k1 && mvrSample{{V}}(k + 1)) ||
             (k + 2 <= k1 && mvrSample{{V}}(k + 2)) || (k + 3 <= k1 && mvrSample{{V}}(k + 3))) {
             return true;
@@ -205,6 +207,11 @@ if (isnan(val) || val <= MVR_NO_DATA) {
 // Step opacity and optical depth (model.glsl mvrStepOptics).
 vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
 mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, mvrUnit{{V}}, alpha, tau);
+
+//@section opacity_unmasked
+// Step opacity and optical depth of a volume without a mask (model.glsl).
+vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
+mvrStepOpticsUnmasked(e.a, aux.y, aux.x, len, partial, alpha, tau);
 
 //@section setup_call
 mvrSetup{{V}}(woff, dir, tmin, tmax);
