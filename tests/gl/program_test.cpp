@@ -20,7 +20,7 @@ namespace {
 
 // Identifiers that exist only in multi-volume programs.
 const char* const kMultiVolumeCode[] = {"mvrSlot",       "MVR_K",        "mvrComposeSlots",
-                                        "mvrSlotWrite",  "mvrClearSlots", "s0 += MVR_K",
+                                        "mvrSlotPut",    "bool fresh",   "s0 += MVR_K",
                                         "mvrLoadVolume", "mvrVolumes"};
 
 size_t count(const std::string& text, const std::string& what) {
@@ -93,7 +93,7 @@ TEST(GlSource, SeveralVolumesGetTheSubspaceCodeOfTheirMode) {
         EXPECT_EQ(s->find("mvrSlotT[j] *="), std::string::npos);
         EXPECT_EQ(s->find("mvrVolumes"), std::string::npos) << "few volumes: no generic code";
     }
-    EXPECT_NE(ext.find("mvrSlotTau[j] += tau;"), std::string::npos);
+    EXPECT_NE(ext.find("st += tau;"), std::string::npos);
 }
 
 // Many volumes: one loop over them, the same source size for 7 and for 100.

@@ -270,7 +270,6 @@ void mvrMarch()
             kmax = max(kmax, mvrKeA[v]);
         }
     }
-    mvrClearSlots();
     int s0 = kmin;
     while (s0 <= kmax) {
         int nactive = 0;
@@ -314,16 +313,17 @@ void mvrMarch()
             continue;
         }
         int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
+        bool fresh = true;  // march_subspace.glsl: the first active volume writes every slot
         for (int v = 0; v < MVR_NUM_VOLUMES; ++v) {
             if (mvrKeA[v] >= s0 && mvrKbA[v] <= s0) {
                 MvrVolume P = mvrLoadVolume(v);
                 for (int k = s0; k <= s1; ++k) {
-                    vec3 c;
-                    float alpha, tau;
-                    if (mvrClassifyG(v, P, k, c, alpha, tau)) {
-                        mvrSlotWrite(k - s0, c, alpha, tau);
-                    }
+                    vec3 c = vec3(0.0);
+                    float alpha = 0.0, tau = 0.0;
+                    bool hit = mvrClassifyG(v, P, k, c, alpha, tau);
+                    mvrSlotPut(k - s0, fresh, hit, c, alpha, tau);
                 }
+                fresh = false;
             }
         }
         if (mvrComposeSlots(s1 - s0 + 1)) {

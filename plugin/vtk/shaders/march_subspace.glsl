@@ -11,11 +11,13 @@
 // The CPU backend makes the same choices; they change the work, not the picture.
 //
 // Slots of section "march":
-//   OVERLAP   defines mvrSlot (and mvrSlotTau), void mvrClearSlots(), void mvrSlotWrite(int j,
-//             vec3 c, float alpha, float tau) (combine a sample into slot j) and
-//             bool mvrComposeSlots(int n) (composite slots [0, n) onto the ray and empty
-//             them, true when the ray reached the termination opacity): section "sequential"
-//             or "mixture".
+//   OVERLAP   defines mvrSlot (and mvrSlotTau), void mvrSlotPut(int j, bool fresh, bool hit,
+//             vec3 c, float alpha, float tau) (combine a sample into slot j; `fresh`: the
+//             subspace's first volume, which overwrites what an earlier subspace left there)
+//             and bool mvrComposeSlots(int n) (composite slots [0, n) onto the ray, true
+//             when the ray reached the termination opacity): section "sequential" or
+//             "mixture". The slots are never cleared: every volume active at a subspace's
+//             start lasts to its end, so the first one writes every slot of it.
 //   RANGE     per volume (section "range"): widen [kmin, kmax] to its samples.
 //   SELECT    per volume (section "select"): count it in `nactive` (and set `only`, lower
 //             `end` to its last sample) when it is on the ray at s0, else lower `next` to its
@@ -34,9 +36,6 @@ void mvrMarch()
     int kmin = kNone;
     int kmax = -kNone;
     //MVR::RANGE
-    // Once per ray: mvrComposeSlots leaves the slots it read empty (no clearing loop per
-    // subspace, which would spend llvmpipe's loop iterations: see mvrDirect in volume.glsl).
-    mvrClearSlots();
     int s0 = kmin;
     while (s0 <= kmax) {
         int nactive = 0;
@@ -62,6 +61,7 @@ void mvrMarch()
             continue;
         }
         int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
+        bool fresh = true;  // no volume has written this subspace's slots yet
         //MVR::RUNS
         if (mvrComposeSlots(s1 - s0 + 1)) {
             break;
@@ -96,12 +96,12 @@ if (only == {{V}}) {
 // volume {{V}}
 if (mvrKe{{V}} >= s0 && mvrKb{{V}} <= s0) {
     for (int k = s0; k <= s1; ++k) {
-        vec3 c;
-        float alpha, tau;
-        if (mvrClassify{{V}}(k, c, alpha, tau)) {
-            mvrSlotWrite(k - s0, c, alpha, tau);
-        }
+        vec3 c = vec3(0.0);
+        float alpha = 0.0, tau = 0.0;
+        bool hit = mvrClassify{{V}}(k, c, alpha, tau);
+        mvrSlotPut(k - s0, fresh, hit, c, alpha, tau);
     }
+    fresh = false;
 }
 
 //@section sequential
@@ -109,24 +109,20 @@ if (mvrKe{{V}} >= s0 && mvrKb{{V}} <= s0) {
 // composited onto each other in volume order. A slot holds premultiplied colour and opacity.
 vec4 mvrSlot[MVR_K];
 
-void mvrClearSlots()
+void mvrSlotPut(int j, bool fresh, bool hit, vec3 c, float alpha, float tau)
 {
-    for (int j = 0; j < MVR_K; ++j) {
-        mvrSlot[j] = vec4(0.0);
+    vec4 s = fresh ? vec4(0.0) : mvrSlot[j];
+    if (hit) {
+        float w = (1.0 - s.a) * alpha;
+        s += vec4(w * c, w);
     }
-}
-
-void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
-{
-    float w = (1.0 - mvrSlot[j].a) * alpha;
-    mvrSlot[j] += vec4(w * c, w);
+    mvrSlot[j] = s;
 }
 
 bool mvrComposeSlots(int n)
 {
     for (int j = 0; j < n; ++j) {
         vec4 slot = mvrSlot[j];
-        mvrSlot[j] = vec4(0.0);
         float a = slot.a;
         if (!(a > 0.0)) {
             continue;
@@ -148,19 +144,17 @@ bool mvrComposeSlots(int n)
 vec4 mvrSlot[MVR_K];
 float mvrSlotTau[MVR_K];
 
-void mvrClearSlots()
+void mvrSlotPut(int j, bool fresh, bool hit, vec3 c, float alpha, float tau)
 {
-    for (int j = 0; j < MVR_K; ++j) {
-        mvrSlot[j] = vec4(0.0);
-        mvrSlotTau[j] = 0.0;
+    vec4 s = fresh ? vec4(0.0) : mvrSlot[j];
+    float st = fresh ? 0.0 : mvrSlotTau[j];
+    if (hit) {
+        float w = {{WEIGHT}};
+        s += vec4(w * c, w);
+        st += tau;
     }
-}
-
-void mvrSlotWrite(int j, vec3 c, float alpha, float tau)
-{
-    float w = {{WEIGHT}};
-    mvrSlot[j] += vec4(w * c, w);
-    mvrSlotTau[j] += tau;
+    mvrSlot[j] = s;
+    mvrSlotTau[j] = st;
 }
 
 bool mvrComposeSlots(int n)
@@ -168,8 +162,6 @@ bool mvrComposeSlots(int n)
     for (int j = 0; j < n; ++j) {
         vec4 slot = mvrSlot[j];
         float tau = mvrSlotTau[j];
-        mvrSlot[j] = vec4(0.0);
-        mvrSlotTau[j] = 0.0;
         if (!(tau > 0.0) || !(slot.a > 0.0)) {
             continue;
         }
