@@ -21,7 +21,7 @@
 #include <unordered_map>
 
 #include "plugin/base/error.h"
-#include "plugin/vtk/gl/footprint.h"
+#include "plugin/core/footprint.h"
 #include "plugin/vtk/gl/mask_atlas.h"
 #include "transfer_functions/preintegration.h"
 
@@ -948,10 +948,10 @@ void GlRenderer::draw(const GlView& view) {
     // Only the tiles some volume projects to: two triangles per rectangle of footprint().
     std::vector<BoxCorners> boxes;
     for (const VolumeParams& p : m.params) boxes.push_back(p.corners);
-    const std::vector<PixelRect> rects = footprint(cam, view.size[0], view.size[1], boxes);
+    const std::vector<ScreenRect> rects = footprint(cam, view.size[0], view.size[1], boxes);
     std::vector<float> verts;
     long long pixels = 0;
-    for (const PixelRect& r : rects) {
+    for (const ScreenRect& r : rects) {
         pixels += r.pixels();
         const float x0 = float(r.x0) / view.size[0], x1 = float(r.x1) / view.size[0];
         const float y0 = float(r.y0) / view.size[1], y1 = float(r.y1) / view.size[1];

@@ -1,5 +1,5 @@
-// The GL backend's footprint (plugin/vtk/gl/footprint.h): the rectangles it draws instead of
-// a full-viewport quad. Every pixel whose ray meets a box must lie in exactly one rectangle
+// The footprint of boxes on the screen (plugin/core/footprint.h): the rectangles the GL
+// backend draws instead of a full-viewport quad, and the outlines they are made of. Every pixel whose ray meets a box must lie in exactly one rectangle
 // (a missed pixel would be a hole in the picture, a pixel in two would be blended twice),
 // and pixels far from every box must be left out (the point of it). Pure arithmetic: the
 // pictures themselves are compared with the CPU backend's in agreement_test.cpp.
@@ -7,10 +7,9 @@
 
 #include <random>
 
-#include "plugin/vtk/gl/footprint.h"
+#include "plugin/core/footprint.h"
 
 using namespace mvr;
-using namespace mvr::gl;
 
 namespace {
 
@@ -38,9 +37,9 @@ struct Case {
 };
 
 // How many rectangles hold each pixel (GL rows: y counted from the bottom).
-std::vector<int> coverage(const std::vector<PixelRect>& rects, int w, int h) {
+std::vector<int> coverage(const std::vector<ScreenRect>& rects, int w, int h) {
     std::vector<int> n(static_cast<size_t>(w) * h, 0);
-    for (const PixelRect& r : rects) {
+    for (const ScreenRect& r : rects) {
         EXPECT_GE(r.x0, 0);
         EXPECT_GE(r.y0, 0);
         EXPECT_LE(r.x1, w);
@@ -57,10 +56,12 @@ std::vector<int> coverage(const std::vector<PixelRect>& rects, int w, int h) {
 double check(const Case& c, int w, int h) {
     std::vector<BoxCorners> boxes;
     for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
-    std::vector<PixelRect> rects = footprint(c.cam, w, h, boxes);
+    std::vector<ScreenRect> rects = footprint(c.cam, w, h, boxes);
     std::vector<int> n = coverage(rects, w, h);
     RayGenerator rg(c.cam, w, h);
-    long long covered = 0, hit = 0;
+    std::vector<Outline> outlines;
+    for (const BoxCorners& b : boxes) outlines.push_back(project_outline(c.cam, w, h, b));
+    long long covered = 0, hit = 0, outside = 0;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
             int k = n[static_cast<size_t>(y) * w + x];
@@ -68,13 +69,24 @@ double check(const Case& c, int w, int h) {
             covered += k > 0;
             Ray r = rg.pixel_ray(x, h - 1 - y);  // mvr rows count from the top
             bool any = false;
-            for (const Mat4& m : c.index_to_world) any |= hits(r, inverse(m), c.lo, c.hi);
+            for (size_t b = 0; b < c.index_to_world.size(); ++b) {
+                bool hit = hits(r, inverse(c.index_to_world[b]), c.lo, c.hi);
+                any |= hit;
+                if (hit) {
+                    EXPECT_TRUE(outlines[b].contains(x + 0.5, y + 0.5, 1.0))
+                        << "pixel " << x << "," << y << " sees box " << b << " outside its outline";
+                }
+                outside += !outlines[b].contains(x + 0.5, y + 0.5, 1.0);
+            }
             if (any) {
                 ++hit;
                 EXPECT_EQ(k, 1) << "pixel " << x << "," << y << " sees a box but is not drawn";
             }
         }
     EXPECT_GT(hit, 0) << "the case must put a box on screen";
+    if (!outlines[0].unbounded) {
+        EXPECT_GT(outside, 0) << "an outline that holds every pixel tests nothing";
+    }
     return double(covered) / (double(w) * h);
 }
 

@@ -1,0 +1,176 @@
+#include "plugin/core/footprint.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mvr {
+
+BoxCorners box_corners(const Mat4& m, const double lo[3], const double hi[3]) {
+    BoxCorners c;
+    for (int i = 0; i < 8; ++i)
+        c[i] = m.point(Vec3{(i & 1) ? hi[0] : lo[0], (i & 2) ? hi[1] : lo[1], (i & 4) ? hi[2] : lo[2]});
+    return c;
+}
+
+namespace {
+
+using P2 = Outline::P;
+
+double cross2(P2 o, P2 a, P2 b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); }
+
+// Convex hull, counter-clockwise, without repeated points (monotone chain); one or two points
+// when the projection is degenerate.
+std::vector<P2> hull_of(std::vector<P2> p) {
+    std::sort(p.begin(), p.end(), [](P2 a, P2 b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+    p.erase(std::unique(p.begin(), p.end(), [](P2 a, P2 b) { return a.x == b.x && a.y == b.y; }), p.end());
+    if (p.size() < 3) return p;
+    std::vector<P2> h(2 * p.size());
+    size_t k = 0;
+    for (size_t i = 0; i < p.size(); ++i) {
+        while (k >= 2 && cross2(h[k - 2], h[k - 1], p[i]) <= 0) --k;
+        h[k++] = p[i];
+    }
+    for (size_t i = p.size() - 1, t = k + 1; i-- > 0;) {
+        while (k >= t && cross2(h[k - 2], h[k - 1], p[i]) <= 0) --k;
+        h[k++] = p[i];
+    }
+    h.resize(k - 1);
+    return h;
+}
+
+}  // namespace
+
+bool Outline::contains(double x, double y, double margin) const {
+    if (unbounded) return true;
+    if (hull.empty()) return false;
+    if (x < lo[0] - margin || x > hi[0] + margin || y < lo[1] - margin || y > hi[1] + margin) return false;
+    for (const auto& e : edges)  // none for a point or a segment: its grown bounding box
+        if (e[0] * x + e[1] * y < e[2] - margin) return false;
+    return true;
+}
+
+bool Outline::meets(double x0, double y0, double x1, double y1) const {
+    if (unbounded) return true;
+    if (hull.empty()) return false;
+    if (x1 < lo[0] || x0 > hi[0] || y1 < lo[1] || y0 > hi[1]) return false;
+    if (hull.size() < 2) return true;
+    const P2 r[4] = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+    for (size_t i = 0; i < hull.size(); ++i) {
+        P2 a = hull[i], b = hull[(i + 1) % hull.size()];
+        bool all_out = true;
+        for (const P2& q : r) all_out &= cross2(a, b, q) < 0;  // right of a->b: outside
+        if (all_out) return false;
+        if (hull.size() == 2) {  // a segment: its other side separates too
+            bool all_other = true;
+            for (const P2& q : r) all_other &= cross2(a, b, q) > 0;
+            if (all_other) return false;
+        }
+    }
+    return true;
+}
+
+Outline project_outline(const Camera& cam, int width, int height, const BoxCorners& box) {
+    Outline o;
+    // The camera frame of RayGenerator: a point q (relative to the camera) is on the ray of
+    // normalised coordinates (nx, ny) when q's right and up parts are nx half_w and ny half_h
+    // times its depth (perspective) or are those (parallel).
+    Vec3 fwd = normalize(cam.focal_point - cam.position);
+    Vec3 right = normalize(cross(fwd, cam.view_up));
+    if (length(right) == 0) {
+        Vec3 alt = std::fabs(fwd.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
+        right = normalize(cross(fwd, alt));
+    }
+    Vec3 up = cross(right, fwd);
+    const double half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
+    const double half_w = half_h * width / std::max(1, height);
+    std::vector<P2> pts;
+    for (const Vec3& c : box) {
+        Vec3 q = c - cam.position;
+        double z = dot(q, fwd), sx = dot(q, right) / half_w, sy = dot(q, up) / half_h;
+        if (!cam.parallel) {
+            // A corner on or behind the camera's plane: the outline is unbounded.
+            if (!(z > 1e-9 * length(q))) {
+                o.unbounded = true;
+                return o;
+            }
+            sx /= z;
+            sy /= z;
+        }
+        if (!std::isfinite(sx) || !std::isfinite(sy)) {
+            o.unbounded = true;
+            return o;
+        }
+        pts.push_back({(sx + 1) * 0.5 * width, (sy + 1) * 0.5 * height});
+    }
+    o.hull = hull_of(pts);
+    if (o.hull.size() >= 3)
+        for (size_t i = 0; i < o.hull.size(); ++i) {
+            P2 a = o.hull[i], b = o.hull[(i + 1) % o.hull.size()];
+            double ex = b.x - a.x, ey = b.y - a.y, l = std::sqrt(ex * ex + ey * ey);
+            if (!(l > 0)) continue;
+            double nx = -ey / l, ny = ex / l;  // left of a->b: the inside (counter-clockwise)
+            o.edges.push_back({nx, ny, nx * a.x + ny * a.y});
+        }
+    o.lo[0] = o.lo[1] = INFINITY;
+    o.hi[0] = o.hi[1] = -INFINITY;
+    for (const P2& p : o.hull) {
+        o.lo[0] = std::min(o.lo[0], p.x);
+        o.lo[1] = std::min(o.lo[1], p.y);
+        o.hi[0] = std::max(o.hi[0], p.x);
+        o.hi[1] = std::max(o.hi[1], p.y);
+    }
+    return o;
+}
+
+std::vector<ScreenRect> footprint(const Camera& cam, int width, int height,
+                                  const std::vector<BoxCorners>& boxes, int tile, double margin) {
+    std::vector<ScreenRect> out;
+    if (width < 1 || height < 1 || boxes.empty()) return out;
+    tile = std::max(1, tile);
+    const int tx = (width + tile - 1) / tile, ty = (height + tile - 1) / tile;
+    std::vector<char> covered(static_cast<size_t>(tx) * ty, 0);
+    for (const BoxCorners& b : boxes) {
+        Outline o = project_outline(cam, width, height, b);
+        if (o.unbounded) return {ScreenRect{0, 0, width, height}};
+        // Tiles whose (grown) rectangle meets the bounding box, then the outline.
+        const int i0 = std::max(0, static_cast<int>(std::floor((o.lo[0] - margin) / tile)));
+        const int i1 = std::min(tx - 1, static_cast<int>(std::floor((o.hi[0] + margin) / tile)));
+        const int j0 = std::max(0, static_cast<int>(std::floor((o.lo[1] - margin) / tile)));
+        const int j1 = std::min(ty - 1, static_cast<int>(std::floor((o.hi[1] + margin) / tile)));
+        for (int j = j0; j <= j1; ++j)
+            for (int i = i0; i <= i1; ++i) {
+                char& c = covered[static_cast<size_t>(j) * tx + i];
+                if (!c && o.meets(i * tile - margin, j * tile - margin, (i + 1) * tile + margin,
+                                  (j + 1) * tile + margin))
+                    c = 1;
+            }
+    }
+    // Runs of covered tiles per tile row; a run equal to the one below extends its rectangle.
+    std::vector<ScreenRect> open;  // rectangles ending at the current row
+    for (int j = 0; j < ty; ++j) {
+        std::vector<ScreenRect> next;
+        for (int i = 0; i < tx;) {
+            if (!covered[static_cast<size_t>(j) * tx + i]) {
+                ++i;
+                continue;
+            }
+            int e = i;
+            while (e < tx && covered[static_cast<size_t>(j) * tx + e]) ++e;
+            ScreenRect r{i * tile, j * tile, std::min(width, e * tile), std::min(height, (j + 1) * tile)};
+            auto it = std::find_if(open.begin(), open.end(),
+                                   [&](const ScreenRect& q) { return q.x0 == r.x0 && q.x1 == r.x1; });
+            if (it != open.end()) {
+                r.y0 = it->y0;
+                open.erase(it);
+            }
+            next.push_back(r);
+            i = e;
+        }
+        for (const ScreenRect& q : open) out.push_back(q);
+        open = std::move(next);
+    }
+    for (const ScreenRect& q : open) out.push_back(q);
+    return out;
+}
+
+}  // namespace mvr
