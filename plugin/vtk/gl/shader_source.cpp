@@ -288,6 +288,7 @@ std::string fragment_source(const ProgramPlan& plan) {
             overlap = fill("march_subspace.glsl:mixture", section("march_subspace.glsl", "mixture"),
                            {{"MODE", overlap_name(plan.overlap)}, {"WEIGHT", w ? "alpha" : "tau"}});
         }
+        overlap = section("march_subspace.glsl", "subspace_length") + "\n" + overlap;
     }
     const std::string model = section("model.glsl", "model");
     const bool pre = plan.preintegration();

@@ -271,6 +271,10 @@ void mvrMarch()
         }
     }
     int s0 = kmin;
+    // Subspace length: from 8 (or K), then model.glsl mvrSubspaceLength; it changes the work,
+    // not the picture.
+    int len = mvrTauStop < 1e29 ? min(MVR_K, 8) : MVR_K;
+    float rate = 0.0;  // optical depth per sample in the subspaces so far
     while (s0 <= kmax) {
         int nactive = 0;
         int only = -1;
@@ -312,7 +316,8 @@ void mvrMarch()
             s0 = e + 1;
             continue;
         }
-        int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
+        len = mvrSubspaceLength(len, rate);
+        int s1 = min(s0 + len - 1, min(end, next - 1));
         bool fresh = true;  // march_subspace.glsl: the first active volume writes every slot
         for (int v = 0; v < MVR_NUM_VOLUMES; ++v) {
             if (mvrKeA[v] >= s0 && mvrKbA[v] <= s0) {
@@ -326,8 +331,16 @@ void mvrMarch()
                 fresh = false;
             }
         }
+        float before = mvrDepthSoFar();
         if (mvrComposeSlots(s1 - s0 + 1)) {
             break;
+        }
+        float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
+        if (sub > 0.0) {
+            rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
+        }
+        if (!(rate > 0.0)) {
+            len = min(MVR_K, 2 * len);
         }
         s0 = s1 + 1;
     }

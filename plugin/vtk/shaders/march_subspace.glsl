@@ -11,13 +11,14 @@
 // The CPU backend makes the same choices; they change the work, not the picture.
 //
 // Slots of section "march":
-//   OVERLAP   defines mvrSlot (and mvrSlotTau), void mvrSlotPut(int j, bool fresh, bool hit,
-//             vec3 c, float alpha, float tau) (combine a sample into slot j; `fresh`: the
-//             subspace's first volume, which overwrites what an earlier subspace left there)
-//             and bool mvrComposeSlots(int n) (composite slots [0, n) onto the ray, true
-//             when the ray reached the termination opacity): section "sequential" or
-//             "mixture". The slots are never cleared: every volume active at a subspace's
-//             start lasts to its end, so the first one writes every slot of it.
+//   OVERLAP   section "subspace_length" (mvrSubspaceLength), then section "sequential" or
+//             "mixture", which define mvrSlot (and mvrSlotTau), void mvrSlotPut(int j,
+//             bool fresh, bool hit, vec3 c, float alpha, float tau) (combine a sample into
+//             slot j; `fresh`: the subspace's first volume, which overwrites what an earlier
+//             subspace left there) and bool mvrComposeSlots(int n) (composite slots [0, n)
+//             onto the ray, true when the ray reached the termination opacity). The slots
+//             are never cleared: every volume active at a subspace's start lasts to its end,
+//             so the first one writes every slot of it.
 //   RANGE     per volume (section "range"): widen [kmin, kmax] to its samples.
 //   SELECT    per volume (section "select"): count it in `nactive` (and set `only`, lower
 //             `end` to its last sample) when it is on the ray at s0, else lower `next` to its
@@ -37,6 +38,10 @@ void mvrMarch()
     int kmax = -kNone;
     //MVR::RANGE
     int s0 = kmin;
+    // Subspace length: from 8 (or K), then model.glsl mvrSubspaceLength; it changes the work,
+    // not the picture.
+    int len = mvrTauStop < 1e29 ? min(MVR_K, 8) : MVR_K;
+    float rate = 0.0;  // optical depth per sample in the subspaces so far
     while (s0 <= kmax) {
         int nactive = 0;
         int only = -1;
@@ -60,11 +65,20 @@ void mvrMarch()
             s0 = e + 1;
             continue;
         }
-        int s1 = min(s0 + MVR_K - 1, min(end, next - 1));
+        len = mvrSubspaceLength(len, rate);
+        int s1 = min(s0 + len - 1, min(end, next - 1));
         bool fresh = true;  // no volume has written this subspace's slots yet
         //MVR::RUNS
+        float before = mvrDepthSoFar();
         if (mvrComposeSlots(s1 - s0 + 1)) {
             break;
+        }
+        float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
+        if (sub > 0.0) {
+            rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
+        }
+        if (!(rate > 0.0)) {
+            len = min(MVR_K, 2 * len);
         }
         s0 = s1 + 1;
     }
@@ -102,6 +116,22 @@ if (mvrKe{{V}} >= s0 && mvrKb{{V}} <= s0) {
         mvrSlotPut(k - s0, fresh, hit, c, alpha, tau);
     }
     fresh = false;
+}
+
+//@section subspace_length
+// The length of the next subspace (march_subspace.glsl, generic.glsl), as the CPU backend
+// chooses it: K, but not longer than the samples the ray is expected to need before it
+// terminates, past which a subspace would sample every volume for nothing. `rate` is the
+// optical depth per sample seen in earlier subspaces (0: none yet: `len` stays, the caller
+// doubles it after each subspace).
+int mvrSubspaceLength(int len, float rate)
+{
+    float depth = mvrDepthSoFar();
+    if (!(rate > 0.0) || !(depth > 0.0) || !(mvrTauStop < 1e29)) {
+        return len;
+    }
+    float need = (mvrTauStop - depth) / rate;
+    return int(clamp(ceil(need) + 1.0, float(min(4, MVR_K)), float(MVR_K)));
 }
 
 //@section sequential

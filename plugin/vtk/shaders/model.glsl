@@ -158,6 +158,12 @@ void mvrFold1()
     }
 }
 
+// The ray's optical depth so far.
+float mvrDepthSoFar()
+{
+    return mvrL3.a + mvrL2.a + mvrL1.a;
+}
+
 // Folds a full level 1 into level 2. The loops call it once per iteration, before their
 // (at most four) mvrAccumulate calls, so level 1 holds at most 67 terms; not per sample: a
 // CPU rasteriser (llvmpipe) runs the code of every branch whether a lane takes it or not,
@@ -178,7 +184,7 @@ bool mvrAccumulate(vec3 pc, float alpha, float tau)
     mvrL1T *= 1.0 - alpha;
     mvrL1.a += tau;
     ++mvrL1N;
-    return mvrL3.a + mvrL2.a + mvrL1.a >= mvrTauStop;
+    return mvrDepthSoFar() >= mvrTauStop;
 }
 
 // The ray's premultiplied colour and opacity.
