@@ -3,7 +3,8 @@
 # error-against-time sweeps of the sample configs, and the integrators' work-precision
 # diagrams (docs/integrators.md: data in docs/bench/integrators/, figures docs/images/wp_*.png).
 # Run on an otherwise idle machine; takes 15-25 minutes (VTK's multi-volume mapper is slow at
-# large gaps). INTEGRATORS_ONLY=1 runs only the integrator part (about 3 minutes).
+# large gaps). INTEGRATORS_ONLY=1 runs only the integrator part (about 3 minutes); BENCH_ONLY=1
+# only the cube experiments and the error-against-time sweeps (docs/benchmarks.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
@@ -20,4 +21,5 @@ for s in default overlapped two_cubes atlas; do
   ./build/mvr bench --error-vs-time "sample_configs/$s.json" --out "$out" --size 256x256 \
     | tee "$out/error_vs_time_$s.txt"
 done
+if [ -n "${BENCH_ONLY:-}" ]; then exit 0; fi
 integrators
