@@ -54,7 +54,7 @@ struct VolumeSetup {
     int64_t msy = 0, msz = 0;
     float mlo[3] = {0, 0, 0};
     size_t mask_bytes = 0;
-    Lut lut;
+    std::shared_ptr<const Lut> lut;  // shared with the table cache: never copied per frame
     float ds = 1, inv_unit = 1;
     bool linear = true;
     bool simd = false;  // the vector path handles this volume (type, sizes, interpolation)

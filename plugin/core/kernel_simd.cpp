@@ -167,7 +167,7 @@ struct RunConsts {
         one = hn::Set(df, 1.0f);
         zero = hn::Zero(df);
         vds = hn::Set(df, v.ds);
-        maxi = hn::Set(df, static_cast<float>(v.lut.n - 1));
+        maxi = hn::Set(df, static_cast<float>(v.lut->n - 1));
         first = run.kb - run.k0;
         last = run.ke - run.k0;
     }
@@ -181,7 +181,7 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
     const DF df;
     const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
-    const Lut& L = v.lut;
+    const Lut& L = *v.lut;
     const auto active = hn::FirstN(df, static_cast<size_t>(lanes));
     const VF fi = hn::Iota(df, static_cast<float>(i));
     // Positions from the run start (no accumulated drift), clamped into the box.
@@ -220,7 +220,17 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
     general = hn::And(general, valid);
     const bool need_general = !hn::AllFalse(df, general);
     if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
-    if (need_general) {
+    if (need_general && !kMask) {
+        // Without a mask only partial steps are general: the optical depth over len is the
+        // table's depth of a full step scaled, tau = tau(ds) len / ds (the same
+        // -(len / u) ln(1 - a), without a logarithm); an opaque sample stays opaque.
+        auto opaque = hn::And(hn::Ge(op, c.one), hn::Gt(len, c.zero));
+        VF t = hn::Min(hn::Set(df, kTauMax), hn::Mul(tau, hn::Div(len, c.vds)));
+        t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
+        VF al = hn::IfThenElse(opaque, c.one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+        alpha = hn::IfThenElse(general, al, alpha);
+        tau = hn::IfThenElse(general, t, tau);
+    } else if (need_general) {
         // alpha = 1 - (1 - a m)^(len / u), via tau = -(len / u) ln(1 - a m).
         VF a = hn::Mul(op, hn::Min(m, c.one));
         auto opaque = hn::And(hn::Ge(a, c.one), hn::Gt(len, c.zero));

@@ -198,7 +198,7 @@ inline void add_to_slot(Slots& s, int j, OverlapMode mode, float alpha, float ta
 template <typename T, bool kLinear, bool kMask>
 void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const T* vox = reinterpret_cast<const T*>(v.voxels);
-    const Lut& L = v.lut;
+    const Lut& L = *v.lut;
     const float maxi = static_cast<float>(L.n - 1);
     const float sx = static_cast<float>(run.step[0]), sy = static_cast<float>(run.step[1]),
                 sz = static_cast<float>(run.step[2]);
@@ -256,7 +256,7 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
 template <typename T, bool kLinear, bool kMask>
 void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const T* vox = reinterpret_cast<const T*>(v.voxels);
-    const Lut& L = v.lut;
+    const Lut& L = *v.lut;
     const float maxi = static_cast<float>(L.n - 1);
     const double ds = v.ds;
     auto pos = [&](double off, int c) {
@@ -535,16 +535,17 @@ std::string table_key(const std::string& tf_key, std::initializer_list<double> e
     return key;
 }
 
-Lut cached_lut(const TransferFunction& tf, const std::string& tf_key, const Grid& g, double ds, int n) {
+std::shared_ptr<const Lut> cached_lut(const TransferFunction& tf, const std::string& tf_key, const Grid& g,
+                                      double ds, int n) {
     const std::string key = table_key(tf_key, {ds, double(n), g.rescale_slope, g.rescale_intercept});
     static std::mutex mu;
-    static std::map<std::string, Lut> cache;
+    static std::map<std::string, std::shared_ptr<const Lut>> cache;
     {
         std::lock_guard<std::mutex> lock(mu);
         auto it = cache.find(key);
         if (it != cache.end()) return it->second;
     }
-    Lut L = build_lut(tf, g, ds, n);
+    auto L = std::make_shared<const Lut>(build_lut(tf, g, ds, n));
     std::lock_guard<std::mutex> lock(mu);
     if (cache.size() > 1024) cache.clear();
     cache.emplace(key, L);
@@ -999,7 +1000,7 @@ struct Tracer {
         if (val != val || !(m > 0.0f)) return;
         // The table interpolated linearly (exact for the piecewise-linear TF between its
         // points): a nearest entry would be a staircase whose steps the error control sees.
-        const Lut& L = v.lut;
+        const Lut& L = *v.lut;
         const double li = std::clamp(static_cast<double>(val) * L.scale + L.bias - 0.5, 0.0, L.n - 1.0);
         const int i0 = static_cast<int>(li), i1 = std::min(i0 + 1, L.n - 1);
         const double f = li - i0;
