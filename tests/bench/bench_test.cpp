@@ -71,6 +71,18 @@ TEST(ErrorVsTime, ParetoFront) {
     EXPECT_TRUE(rows[1].on_front);
     EXPECT_FALSE(rows[2].on_front);
     EXPECT_TRUE(rows[3].on_front);
+    // An error lower only in the 7th digit (float summation order) is the same error: a
+    // setting 1% faster with it does not push the other off the front; 0.5% lower does.
+    std::vector<EvtRow> tie(2);
+    tie[0].ms = 10.0, tie[0].error.rmse = 0.00177821;
+    tie[1].ms = 9.9, tie[1].error.rmse = 0.00177819;
+    mark_pareto_front(tie, 0.2);
+    EXPECT_TRUE(tie[0].on_front);
+    EXPECT_TRUE(tie[1].on_front);
+    tie[1].error.rmse = 0.00177821 * 0.995;
+    mark_pareto_front(tie, 0.2);
+    EXPECT_FALSE(tie[0].on_front);
+    EXPECT_TRUE(tie[1].on_front);
 }
 
 TEST(ErrorVsTime, QuickSweepOnASampleConfig) {

@@ -20,9 +20,9 @@ void mark_pareto_front(std::vector<EvtRow>& rows, double tol) {
         a.on_front = true;
         for (const auto& b : rows) {
             if (&a == &b) continue;
-            bool better_error = b.error.rmse <= a.error.rmse;
+            bool better_error = b.error.rmse <= a.error.rmse * (1.0 + kSameError);
             bool clearly_faster = b.ms < a.ms * (1.0 - tol);
-            bool strictly_better_error = b.error.rmse < a.error.rmse * (1.0 - 1e-9);
+            bool strictly_better_error = b.error.rmse < a.error.rmse * (1.0 - kSameError);
             bool no_slower = b.ms <= a.ms * (1.0 + tol);
             if ((better_error && clearly_faster) || (strictly_better_error && no_slower && b.ms < a.ms)) {
                 a.on_front = false;

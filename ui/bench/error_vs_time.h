@@ -41,7 +41,10 @@ EvtReport run_error_vs_time(const EvtOptions& o, std::ostream& log);
 void write_evt_csv(const EvtReport& r, const std::string& path);
 void plot_evt(const EvtReport& r, const std::string& path);
 // Marks the Pareto front: a setting is dominated when another has no larger error and is
-// faster by more than `time_tolerance` (timings on a shared 2-core machine vary by +-20%).
+// faster by more than `time_tolerance` (timings on a shared 2-core machine vary by +-20%), or
+// has a lower error and is faster at all. Errors within 0.1% of each other count as equal:
+// settings that change only the order of float sums (K) differ in the 7th digit.
+constexpr double kSameError = 1e-3;
 void mark_pareto_front(std::vector<EvtRow>& rows, double time_tolerance = 0.2);
 
 }  // namespace mvr

@@ -271,9 +271,9 @@ void mvrMarch()
         }
     }
     int s0 = kmin;
-    // Subspace length: from 8 (or K), then model.glsl mvrSubspaceLength; it changes the work,
-    // not the picture.
-    int len = mvrTauStop < 1e29 ? min(MVR_K, 8) : MVR_K;
+    // Subspace length: K until the ray has seen opacity, then mvrSubspaceLength (section
+    // "subspace_length"); it changes the work, not the picture.
+    int len = MVR_K;
     float rate = 0.0;  // optical depth per sample in the subspaces so far
     while (s0 <= kmax) {
         int nactive = 0;
@@ -338,9 +338,6 @@ void mvrMarch()
         float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
         if (sub > 0.0) {
             rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
-        }
-        if (!(rate > 0.0)) {
-            len = min(MVR_K, 2 * len);
         }
         s0 = s1 + 1;
     }

@@ -38,9 +38,9 @@ void mvrMarch()
     int kmax = -kNone;
     //MVR::RANGE
     int s0 = kmin;
-    // Subspace length: from 8 (or K), then model.glsl mvrSubspaceLength; it changes the work,
-    // not the picture.
-    int len = mvrTauStop < 1e29 ? min(MVR_K, 8) : MVR_K;
+    // Subspace length: K until the ray has seen opacity, then mvrSubspaceLength (section
+    // "subspace_length"); it changes the work, not the picture.
+    int len = MVR_K;
     float rate = 0.0;  // optical depth per sample in the subspaces so far
     while (s0 <= kmax) {
         int nactive = 0;
@@ -76,9 +76,6 @@ void mvrMarch()
         float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
         if (sub > 0.0) {
             rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
-        }
-        if (!(rate > 0.0)) {
-            len = min(MVR_K, 2 * len);
         }
         s0 = s1 + 1;
     }
@@ -119,11 +116,13 @@ if (mvrKe{{V}} >= s0 && mvrKb{{V}} <= s0) {
 }
 
 //@section subspace_length
-// The length of the next subspace (march_subspace.glsl, generic.glsl), as the CPU backend
-// chooses it: K, but not longer than the samples the ray is expected to need before it
-// terminates, past which a subspace would sample every volume for nothing. `rate` is the
-// optical depth per sample seen in earlier subspaces (0: none yet: `len` stays, the caller
-// doubles it after each subspace).
+// The length of the next subspace: K, but once the ray has seen opacity not longer than the
+// samples it is expected to need before it terminates (past that point a subspace samples
+// every volume for nothing), the CPU backend's estimate from the optical depth per sample
+// seen in earlier subspaces (`rate`; 0: none yet, `len` stays). Unlike the CPU, which starts
+// at 8 samples and doubles while nothing is seen, the first subspaces are K long: on llvmpipe
+// every subspace costs the code of every section of the march, and shorter ones made the
+// phantom (long overlapping crop boxes, mostly empty) 1.38x slower.
 int mvrSubspaceLength(int len, float rate)
 {
     float depth = mvrDepthSoFar();
