@@ -5,18 +5,29 @@
 
 namespace mvr {
 
+ViewBasis view_basis(const Camera& cam, int width, int height) {
+    ViewBasis b;
+    b.forward = normalize(cam.focal_point - cam.position);
+    b.right = normalize(cross(b.forward, cam.view_up));
+    if (length(b.right) == 0) {  // view up parallel to the view direction: pick any up
+        Vec3 alt = std::fabs(b.forward.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
+        b.right = normalize(cross(b.forward, alt));
+    }
+    b.up = cross(b.right, b.forward);
+    double aspect = height > 0 ? static_cast<double>(width) / height : 1.0;
+    b.half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
+    b.half_w = b.half_h * aspect;
+    return b;
+}
+
 RayGenerator::RayGenerator(const Camera& cam, int width, int height)
     : cam_(cam), w_(width), h_(height) {
-    forward_ = normalize(cam.focal_point - cam.position);
-    right_ = normalize(cross(forward_, cam.view_up));
-    if (length(right_) == 0) {  // view up parallel to the view direction: pick any up
-        Vec3 alt = std::fabs(forward_.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
-        right_ = normalize(cross(forward_, alt));
-    }
-    up_ = cross(right_, forward_);
-    double aspect = height > 0 ? static_cast<double>(width) / height : 1.0;
-    half_h_ = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
-    half_w_ = half_h_ * aspect;
+    ViewBasis b = view_basis(cam, width, height);
+    forward_ = b.forward;
+    right_ = b.right;
+    up_ = b.up;
+    half_h_ = b.half_h;
+    half_w_ = b.half_w;
 }
 
 Ray RayGenerator::ray(double px, double py) const {

@@ -21,6 +21,17 @@ struct Ray {
     Vec3 dir;  // unit length
 };
 
+// The camera's frame for a width x height view: unit forward, right and up vectors and the
+// half extent of the view at unit distance (perspective) or in world units (parallel). The
+// one definition every backend shoots its rays from (RayGenerator, the GL program's uniforms,
+// the projected outlines of footprint.h). A view up parallel to the view direction picks
+// another up.
+struct ViewBasis {
+    Vec3 forward, right, up;
+    double half_w = 1, half_h = 1;
+};
+ViewBasis view_basis(const Camera& cam, int width, int height);
+
 // Precomputed camera frame; ray(x, y) for pixel (x, y) of a w x h image, y = 0 the top row.
 class RayGenerator {
 public:

@@ -74,15 +74,9 @@ Outline project_outline(const Camera& cam, int width, int height, const BoxCorne
     // The camera frame of RayGenerator: a point q (relative to the camera) is on the ray of
     // normalised coordinates (nx, ny) when q's right and up parts are nx half_w and ny half_h
     // times its depth (perspective) or are those (parallel).
-    Vec3 fwd = normalize(cam.focal_point - cam.position);
-    Vec3 right = normalize(cross(fwd, cam.view_up));
-    if (length(right) == 0) {
-        Vec3 alt = std::fabs(fwd.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
-        right = normalize(cross(fwd, alt));
-    }
-    Vec3 up = cross(right, fwd);
-    const double half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
-    const double half_w = half_h * width / std::max(1, height);
+    const ViewBasis vb = view_basis(cam, width, height);
+    const Vec3 fwd = vb.forward, right = vb.right, up = vb.up;
+    const double half_h = vb.half_h, half_w = vb.half_w;
     std::vector<P2> pts;
     for (const Vec3& c : box) {
         Vec3 q = c - cam.position;

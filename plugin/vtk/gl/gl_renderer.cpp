@@ -781,16 +781,9 @@ void GlRenderer::draw(const GlView& view) {
 
     // Camera frame as RayGenerator builds it (double precision, then float uniforms).
     const Camera& cam = view.camera;
-    Vec3 fwd = normalize(cam.focal_point - cam.position);
-    Vec3 right = normalize(cross(fwd, cam.view_up));
-    if (length(right) == 0) {
-        Vec3 alt = std::fabs(fwd.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{0, 1, 0};
-        right = normalize(cross(fwd, alt));
-    }
-    Vec3 up = cross(right, fwd);
-    double aspect = static_cast<double>(view.size[0]) / view.size[1];
-    double half_h = cam.parallel ? cam.parallel_scale : std::tan(cam.view_angle * M_PI / 360.0);
-    double half_w = half_h * aspect;
+    const ViewBasis vb = view_basis(cam, view.size[0], view.size[1]);
+    const Vec3 fwd = vb.forward, right = vb.right, up = vb.up;
+    const double half_h = vb.half_h, half_w = vb.half_w;
     auto v3 = [](Vec3 v) { return std::array<float, 3>{float(v.x), float(v.y), float(v.z)}; };
     // The reference sample (raycast_fs.glsl): k_ref = the last sample before the scene's
     // centre along the view, t_ref = k_ref ds in double. The shader counts t and k from it.
