@@ -95,6 +95,11 @@ std::string vtkMvrSubspaceMapper::GetLastShaderSource() const {
     return this->Internals->last_backend == GL ? this->Internals->gl.source() : std::string();
 }
 
+double vtkMvrSubspaceMapper::GetLastDrawnFraction() const {
+    const mvr::gl::GlCounters& c = this->Internals->gl.counters();
+    return c.viewport_pixels > 0 ? static_cast<double>(c.pixels_drawn) / c.viewport_pixels : 0.0;
+}
+
 int vtkMvrSubspaceMapper::GetNumberOfShaderCompiles() const {
     return this->Internals->gl.counters().compiles;
 }

@@ -79,6 +79,9 @@ public:
     int GetNumberOfShaderCompiles() const;
     /// GL backend: how often the transfer-function tables were written to the GPU.
     int GetNumberOfTableUploads() const;
+    /// GL backend: the fraction of the viewport's pixels the last frame ran the program for
+    /// (the tiles the volumes project to; 0 before the first GL frame).
+    double GetLastDrawnFraction() const;
 
     ///@{
     /// How samples of several volumes at one point combine (default Extinction).

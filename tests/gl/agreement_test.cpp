@@ -293,6 +293,22 @@ TEST_F(GlTest, SubspaceLengthDoesNotChangeThePicture) {
     EXPECT_EQ(r.counters().compiles, 4) << "K is compiled into multi-volume programs";
 }
 
+// The draw covers only the tiles the volumes project to (footprint.h): with the cubes far
+// apart most of the viewport runs no fragment, and the picture is still the CPU's.
+TEST_F(GlTest, DrawsOnlyWhereTheVolumesProject) {
+    Scene s = cubes(3, 32, 4.0, OverlapMode::Extinction);
+    gl::GlRenderer r;
+    Image gl = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
+    Image cpu = render_cpu(s.plan.volumes, s.camera, s.plan.settings);
+    EXPECT_GT(coverage(cpu), 0.005) << "test setup: the cubes must be on screen";
+    expect_close(gl, cpu, {5e-6, 5e-4}, "three cubes 4 apart");
+    const gl::GlCounters& c = r.counters();
+    EXPECT_EQ(c.viewport_pixels, 96 * 96);
+    EXPECT_GT(c.pixels_drawn, 0);
+    EXPECT_LT(c.pixels_drawn, c.viewport_pixels / 2) << "the footprint left nothing out";
+    EXPECT_NE(c.str().find("of the viewport"), std::string::npos);
+}
+
 // More volumes than VTK's 10 ports, each with its own mask, all in one atlas page.
 TEST_F(GlTest, TwelveMaskedVolumes) {
     SceneDesc d = default_scene();

@@ -118,8 +118,10 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
         char buf[256];
         std::snprintf(buf, sizeof buf,
                       "gl: first frame %.1f ms (program build, uploads), second frame %.1f ms; "
-                      "%d program(s) compiled",
-                      first * 1e3, second * 1e3, mapper->GetNumberOfShaderCompiles());
+                      "%d program(s) compiled; drew %.0f%% of the viewport (the tiles the volumes "
+                      "project to)",
+                      first * 1e3, second * 1e3, mapper->GetNumberOfShaderCompiles(),
+                      100.0 * mapper->GetLastDrawnFraction());
         *stats = buf;
     }
     if (!log.out->errors.empty()) fail("gl backend: " + log.out->errors);

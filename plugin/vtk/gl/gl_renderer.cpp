@@ -32,7 +32,11 @@ std::string GlCounters::str() const {
            " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
            std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
            " table upload(s), " + std::to_string(preintegration_builds) +
-           " pre-integration table build(s), " + std::to_string(draws) + " draw(s)";
+           " pre-integration table build(s), " + std::to_string(draws) + " draw(s)" +
+           (viewport_pixels > 0
+                ? ", the last over " + std::to_string(pixels_drawn * 100 / viewport_pixels) +
+                      "% of the viewport (the tiles the volumes project to)"
+                : std::string());
 }
 
 namespace {
