@@ -53,18 +53,23 @@ bool Outline::meets(double x0, double y0, double x1, double y1) const {
     if (unbounded) return true;
     if (hull.empty()) return false;
     if (x1 < lo[0] || x0 > hi[0] || y1 < lo[1] || y0 > hi[1]) return false;
-    if (hull.size() < 2) return true;
     const P2 r[4] = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
-    for (size_t i = 0; i < hull.size(); ++i) {
-        P2 a = hull[i], b = hull[(i + 1) % hull.size()];
-        bool all_out = true;
-        for (const P2& q : r) all_out &= cross2(a, b, q) < 0;  // right of a->b: outside
-        if (all_out) return false;
-        if (hull.size() == 2) {  // a segment: its other side separates too
-            bool all_other = true;
-            for (const P2& q : r) all_other &= cross2(a, b, q) > 0;
-            if (all_other) return false;
+    // Separated when every corner is outside one edge's half-plane (the bounding box above
+    // covered the rectangle's own axes). A segment (two hull points) has no edges: its two
+    // sides are the two half-planes of its line.
+    if (hull.size() == 2) {
+        int right = 0, left = 0;
+        for (const P2& q : r) {
+            const double c = cross2(hull[0], hull[1], q);
+            right += c < 0;
+            left += c > 0;
         }
+        return right < 4 && left < 4;
+    }
+    for (const auto& e : edges) {
+        bool all_out = true;
+        for (const P2& q : r) all_out &= e[0] * q.x + e[1] * q.y < e[2];
+        if (all_out) return false;
     }
     return true;
 }

@@ -327,6 +327,23 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
     }
 }
 
+// Calls f with a value of the C++ type of the voxels (f(uint8_t{}), f(int16_t{}), ...): the
+// one switch over the stored types of the scalar paths.
+template <typename F>
+auto with_voxel_type(ScalarType t, F&& f) {
+    switch (t) {
+        case ScalarType::UInt8: return f(uint8_t{});
+        case ScalarType::Int8: return f(int8_t{});
+        case ScalarType::UInt16: return f(uint16_t{});
+        case ScalarType::Int16: return f(int16_t{});
+        case ScalarType::UInt32: return f(uint32_t{});
+        case ScalarType::Int32: return f(int32_t{});
+        case ScalarType::Float32: return f(float{});
+        case ScalarType::Float64: break;
+    }
+    return f(double{});
+}
+
 template <typename T>
 void scalar_type(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
     if (v.seg) {
@@ -345,16 +362,7 @@ void scalar_type(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
 }  // namespace
 
 void sample_run_scalar(const VolumeSetup& v, const Run& r, Slots& s, OverlapMode m) {
-    switch (v.type) {
-        case ScalarType::UInt8: return scalar_type<uint8_t>(v, r, s, m);
-        case ScalarType::Int8: return scalar_type<int8_t>(v, r, s, m);
-        case ScalarType::UInt16: return scalar_type<uint16_t>(v, r, s, m);
-        case ScalarType::Int16: return scalar_type<int16_t>(v, r, s, m);
-        case ScalarType::UInt32: return scalar_type<uint32_t>(v, r, s, m);
-        case ScalarType::Int32: return scalar_type<int32_t>(v, r, s, m);
-        case ScalarType::Float32: return scalar_type<float>(v, r, s, m);
-        case ScalarType::Float64: return scalar_type<double>(v, r, s, m);
-    }
+    with_voxel_type(v.type, [&](auto t) { scalar_type<decltype(t)>(v, r, s, m); });
 }
 
 namespace {
@@ -369,17 +377,7 @@ float sample_scalar(const VolumeSetup& v, float x, float y, float z) {
     x = std::clamp(x, v.flo[0], v.fhi[0]);
     y = std::clamp(y, v.flo[1], v.fhi[1]);
     z = std::clamp(z, v.flo[2], v.fhi[2]);
-    switch (v.type) {
-        case ScalarType::UInt8: return scalar_of<uint8_t>(v, x, y, z);
-        case ScalarType::Int8: return scalar_of<int8_t>(v, x, y, z);
-        case ScalarType::UInt16: return scalar_of<uint16_t>(v, x, y, z);
-        case ScalarType::Int16: return scalar_of<int16_t>(v, x, y, z);
-        case ScalarType::UInt32: return scalar_of<uint32_t>(v, x, y, z);
-        case ScalarType::Int32: return scalar_of<int32_t>(v, x, y, z);
-        case ScalarType::Float32: return scalar_of<float>(v, x, y, z);
-        case ScalarType::Float64: return scalar_of<double>(v, x, y, z);
-    }
-    return NAN;
+    return with_voxel_type(v.type, [&](auto t) { return scalar_of<decltype(t)>(v, x, y, z); });
 }
 
 float sample_mask(const VolumeSetup& v, float x, float y, float z) {

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "plugin/base/error.h"
+#include "ui/cli/args.h"
 #include "ui/bench/bench.h"
 #include "ui/bench/error_vs_time.h"
 #include "ui/bench/work_precision.h"
@@ -40,9 +41,7 @@ int cmd_error_vs_time(int argc, char** argv) {
         } else if (a == "--out") {
             o.out_dir = value();
         } else if (a == "--size") {
-            std::string s = value();
-            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
-                fail("--size must be WxH");
+            cli::parse_size(value(), "--size", &o.width, &o.height, 8);
         } else {
             fail("unknown option " + a + " for --error-vs-time (--quick, --out DIR, --size WxH)");
         }
@@ -82,9 +81,7 @@ int cmd_work_precision(int argc, char** argv) {
         } else if (a == "--no-convergence") {
             o.convergence = false;
         } else if (a == "--size") {
-            std::string s = value();
-            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
-                fail("--size must be WxH");
+            cli::parse_size(value(), "--size", &o.width, &o.height, 8);
             size_given = true;
         } else {
             fail("unknown option " + a +
@@ -111,12 +108,7 @@ std::vector<double> double_list(const std::string& opt, const std::string& v) {
     std::vector<double> out;
     std::stringstream ss(v);
     std::string item;
-    while (std::getline(ss, item, ',')) {
-        char* end = nullptr;
-        double x = std::strtod(item.c_str(), &end);
-        if (item.empty() || *end != '\0' || !std::isfinite(x)) fail(opt + ": '" + item + "' is not a number");
-        out.push_back(x);
-    }
+    while (std::getline(ss, item, ',')) out.push_back(cli::to_double(item, opt));
     if (out.empty()) fail(opt + " needs a comma-separated list");
     return out;
 }
@@ -152,9 +144,7 @@ int cmd_bench(int argc, char** argv) {
         } else if (a == "--frames") {
             o.frames = std::stoi(value());
         } else if (a == "--size") {
-            std::string s = value();
-            if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width < 8 || o.height < 8)
-                fail("--size must be WxH");
+            cli::parse_size(value(), "--size", &o.width, &o.height, 8);
         } else if (a == "--no-vtk") {
             o.vtk = false;
         } else if (a == "--backends") {

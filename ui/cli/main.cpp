@@ -18,6 +18,7 @@
 #include "loaders/phantom/phantom.h"
 #include "plugin/base/error.h"
 #include "plugin/vtk/gl/gl_renderer.h"
+#include "ui/cli/args.h"
 #include "ui/cli/progress.h"
 #include "ui/cli/render_gl.h"
 #include "ui/scene/png.h"
@@ -98,28 +99,13 @@ int to_int(const std::string& s, const std::string& what) {
     return static_cast<int>(v);
 }
 
-double to_double(const std::string& s, const std::string& what) {
-    char* end = nullptr;
-    double v = std::strtod(s.c_str(), &end);
-    if (s.empty() || *end || !std::isfinite(v)) fail(what + " must be a number, got \"" + s + "\"");
-    return v;
-}
-
 void apply_render_options(const Args& a, SceneDesc& d) {
-    if (const auto* s = a.opt("--size")) {
-        int w = 0, h = 0;
-        char x = 0;
-        if (std::sscanf(s->c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') ||
-            w < 1 || h < 1 || w > 16384 || h > 16384)
-            fail("--size must be WxH, e.g. 512x512, got \"" + *s + "\"");
-        d.render.width = w;
-        d.render.height = h;
-    }
+    if (const auto* s = a.opt("--size")) cli::parse_size(*s, "--size", &d.render.width, &d.render.height);
     if (const auto* o = a.opt("--overlap"))
         if (!parse_overlap(*o, &d.render.overlap))
             fail("--overlap must be sequential, weighted or extinction, got \"" + *o + "\"");
     if (const auto* s = a.opt("--sample-distance")) {
-        d.render.sample_distance = to_double(*s, "--sample-distance");
+        d.render.sample_distance = cli::to_double(*s, "--sample-distance");
         if (!(d.render.sample_distance > 0)) fail("--sample-distance must be positive");
         d.sample_distance_given = true;
     }
@@ -133,7 +119,7 @@ void apply_render_options(const Args& a, SceneDesc& d) {
         if (!parse_integrator(*i, &d.render.integrator))
             fail("--integrator must be exponential, preintegrated, trapezoid or adaptive, got \"" + *i + "\"");
     if (const auto* t = a.opt("--tolerance")) {
-        d.render.tolerance = to_double(*t, "--tolerance");
+        d.render.tolerance = cli::to_double(*t, "--tolerance");
         if (!(d.render.tolerance > 0 && d.render.tolerance < 1)) fail("--tolerance must be in (0, 1)");
     }
 }

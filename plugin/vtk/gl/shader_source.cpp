@@ -252,6 +252,23 @@ const std::string& shader_file(const std::string& name) {
     return it->second;
 }
 
+namespace {
+
+// The expression for the stored CT value of grid g at index position p (GLSL `p`): the
+// nearest voxel, the texture unit's trilinear filter, or, for a grid with NaN voxels, the
+// hand interpolation that skips them; times the grid's normalisation factor.
+std::string grid_fetch(const ProgramPlan& plan, size_t g, bool linear) {
+    const std::string G = std::to_string(g);
+    std::string f = !linear             ? "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
+                    : plan.grids[g].nan ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
+                                        : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
+    const double to_stored = texel_to_stored(plan.grids[g].type);
+    if (to_stored != 1.0) f += " * " + literal(to_stored);
+    return f;
+}
+
+}  // namespace
+
 std::string fragment_source(const ProgramPlan& plan) {
     const size_t n = plan.volumes.size();
     if (n == 0) fail("GLSL program: a plan without volumes has no program");
@@ -288,11 +305,24 @@ std::string fragment_source(const ProgramPlan& plan) {
             overlap = fill("march_subspace.glsl:mixture", section("march_subspace.glsl", "mixture"),
                            {{"MODE", overlap_name(plan.overlap)}, {"WEIGHT", w ? "alpha" : "tau"}});
         }
-        overlap = section("march_subspace.glsl", "subspace_length") + "\n" + overlap;
+        overlap += "\n" + section("march_subspace.glsl", "subspace_length");
     }
     const std::string model = section("model.glsl", "model");
     const bool pre = plan.preintegration();
     const std::string pre_code = pre ? section("preintegration.glsl", "preintegration") : "";
+
+    // The main template around a plan's volumes, march and per-ray set-up.
+    auto main_source = [&](const std::string& vols, const std::string& march, const std::string& setup) {
+        return fill("raycast_fs.glsl:main", section("raycast_fs.glsl", "main"), {},
+                    {{"DEFINES", defines},
+                     {"MODEL", model},
+                     {"PREINTEGRATION", pre_code},
+                     {"GRIDS", grids},
+                     {"MASKS", pages},
+                     {"VOLUMES", vols},
+                     {"MARCH", march},
+                     {"SETUP", setup}});
+    };
 
     if (plan.is_generic()) {
         // One loop over the volumes (generic.glsl): per grid and per mask page a case, nothing
@@ -310,20 +340,16 @@ std::string fragment_source(const ProgramPlan& plan) {
         const bool one_way = !(any_linear && any_nearest);
         for (size_t g = 0; g < plan.grids.size(); ++g) {
             const std::string G = std::to_string(g);
-            const double to_stored = texel_to_stored(plan.grids[g].type);
-            const std::string scale = to_stored != 1.0 ? " * " + literal(to_stored) : "";
-            std::string linear = plan.grids[g].nan
-                                     ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
-                                     : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
-            std::string nearest = "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")";
             if (one_way)
                 fetch_cases += fill("generic.glsl:fetch_case_one", section("generic.glsl", "fetch_case_one"),
                                     {{"G", G},
                                      {"HOW", any_linear ? "trilinear" : "nearest voxel"},
-                                     {"FETCH", (any_linear ? linear : nearest) + scale}});
+                                     {"FETCH", grid_fetch(plan, g, any_linear)}});
             else
                 fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
-                                    {{"G", G}, {"LINEAR", linear + scale}, {"NEAREST", nearest + scale}});
+                                    {{"G", G},
+                                     {"LINEAR", grid_fetch(plan, g, true)},
+                                     {"NEAREST", grid_fetch(plan, g, false)}});
         }
         const char* mask_section = !one_way ? "mask_case" : any_linear ? "mask_case_linear" : "mask_case_nearest";
         for (int p = 0; p < plan.mask_pages; ++p)
@@ -333,15 +359,7 @@ std::string fragment_source(const ProgramPlan& plan) {
                                 {{"FETCH_CASES", fetch_cases}, {"MASK_CASES", mask_cases}});
         std::string march =
             fill("generic.glsl:march", section("generic.glsl", "march"), {}, {{"OVERLAP", overlap}});
-        return fill("raycast_fs.glsl:main", section("raycast_fs.glsl", "main"), {},
-                    {{"DEFINES", defines},
-                     {"MODEL", model},
-                     {"PREINTEGRATION", pre_code},
-                     {"GRIDS", grids},
-                     {"MASKS", pages},
-                     {"VOLUMES", vols},
-                     {"MARCH", march},
-                     {"SETUP", section("generic.glsl", "setup_call")}});
+        return main_source(vols, march, section("generic.glsl", "setup_call"));
     }
 
     std::string volumes, setup, ranges, runs, selects, ones;
@@ -349,13 +367,9 @@ std::string fragment_source(const ProgramPlan& plan) {
         const VolumePlan& vp = plan.volumes[v];
         check_volume(plan, v);
         const std::string V = std::to_string(v), G = std::to_string(vp.grid);
-        const double to_stored = texel_to_stored(plan.grids[vp.grid].type);
-        // Float grids may hold NaN voxels: interpolated by hand, skipping them (no data).
+        // Grids with NaN voxels are interpolated by hand, skipping them (no data).
         const bool nan_grid = plan.grids[vp.grid].nan;
-        std::string fetch = !vp.linear ? "mvrFetchNearest(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
-                            : nan_grid ? "mvrFetchLinearNanSafe(mvrGrid" + G + ", p, mvrGridSize" + G + ")"
-                                       : "mvrFetchLinear(mvrGrid" + G + ", p, mvrGridInvSize" + G + ")";
-        if (to_stored != 1.0) fetch += " * " + literal(to_stored);
+        const std::string fetch = grid_fetch(plan, vp.grid, vp.linear);
         Values values = {
             {"V", V}, {"G", G}, {"FETCH", fetch}, {"P", std::to_string(std::max(0, vp.mask_page))}};
         const bool mask = vp.mask_page >= 0;
@@ -403,15 +417,7 @@ std::string fragment_source(const ProgramPlan& plan) {
         march = section("march_single.glsl", "march");
     }
 
-    return fill("raycast_fs.glsl:main", section("raycast_fs.glsl", "main"), {},
-                {{"DEFINES", defines},
-                 {"MODEL", model},
-                 {"PREINTEGRATION", pre_code},
-                 {"GRIDS", grids},
-                 {"MASKS", pages},
-                 {"VOLUMES", volumes},
-                 {"MARCH", march},
-                 {"SETUP", setup}});
+    return main_source(volumes, march, setup);
 }
 
 }  // namespace mvr::gl

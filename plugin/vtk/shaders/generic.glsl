@@ -331,13 +331,8 @@ void mvrMarch()
                 fresh = false;
             }
         }
-        float before = mvrDepthSoFar();
-        if (mvrComposeSlots(s1 - s0 + 1)) {
+        if (mvrComposeSubspace(s1 - s0 + 1, rate)) {
             break;
-        }
-        float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
-        if (sub > 0.0) {
-            rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
         }
         s0 = s1 + 1;
     }

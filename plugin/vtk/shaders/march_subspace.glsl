@@ -11,14 +11,15 @@
 // The CPU backend makes the same choices; they change the work, not the picture.
 //
 // Slots of section "march":
-//   OVERLAP   section "subspace_length" (mvrSubspaceLength), then section "sequential" or
-//             "mixture", which define mvrSlot (and mvrSlotTau), void mvrSlotPut(int j,
-//             bool fresh, bool hit, vec3 c, float alpha, float tau) (combine a sample into
-//             slot j; `fresh`: the subspace's first volume, which overwrites what an earlier
-//             subspace left there) and bool mvrComposeSlots(int n) (composite slots [0, n)
-//             onto the ray, true when the ray reached the termination opacity). The slots
-//             are never cleared: every volume active at a subspace's start lasts to its end,
-//             so the first one writes every slot of it.
+//   OVERLAP   section "sequential" or "mixture", then section "subspace_length". The
+//             first defines mvrSlot (and mvrSlotTau), void mvrSlotPut(int j, bool fresh,
+//             bool hit, vec3 c, float alpha, float tau) (combine a sample into slot j;
+//             `fresh`: the subspace's first volume, which overwrites what an earlier subspace
+//             left there) and bool mvrComposeSlots(int n) (composite slots [0, n) onto the
+//             ray, true when the ray reached the termination opacity); the second
+//             mvrSubspaceLength and mvrComposeSubspace. The slots are never cleared: every
+//             volume active at a subspace's start lasts to its end, so the first one writes
+//             every slot of it.
 //   RANGE     per volume (section "range"): widen [kmin, kmax] to its samples.
 //   SELECT    per volume (section "select"): count it in `nactive` (and set `only`, lower
 //             `end` to its last sample) when it is on the ray at s0, else lower `next` to its
@@ -69,13 +70,8 @@ void mvrMarch()
         int s1 = min(s0 + len - 1, min(end, next - 1));
         bool fresh = true;  // no volume has written this subspace's slots yet
         //MVR::RUNS
-        float before = mvrDepthSoFar();
-        if (mvrComposeSlots(s1 - s0 + 1)) {
+        if (mvrComposeSubspace(s1 - s0 + 1, rate)) {
             break;
-        }
-        float sub = (mvrDepthSoFar() - before) / float(s1 - s0 + 1);
-        if (sub > 0.0) {
-            rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
         }
         s0 = s1 + 1;
     }
@@ -131,6 +127,22 @@ int mvrSubspaceLength(int len, float rate)
     }
     float need = (mvrTauStop - depth) / rate;
     return int(clamp(ceil(need) + 1.0, float(min(4, MVR_K)), float(MVR_K)));
+}
+
+// Composites the subspace's n slots (mvrComposeSlots of the overlap section, emitted before
+// this one) and folds the optical depth per sample they held into `rate`, the running
+// estimate mvrSubspaceLength reads. True when the ray terminated.
+bool mvrComposeSubspace(int n, inout float rate)
+{
+    float before = mvrDepthSoFar();
+    if (mvrComposeSlots(n)) {
+        return true;
+    }
+    float sub = (mvrDepthSoFar() - before) / float(n);
+    if (sub > 0.0) {
+        rate = rate > 0.0 ? 0.5 * (rate + sub) : sub;
+    }
+    return false;
 }
 
 //@section sequential
