@@ -806,6 +806,17 @@ struct Active {
     float len_b, len_e;
 };
 
+// A ray's pixel from its accumulator: premultiplied colour, opacity 1 - exp(-tau), clamped
+// to [0, 1], colour never above opacity.
+void write_pixel(const kernel::RayAcc& acc, float out[4]) {
+    out[0] = acc.r;
+    out[1] = acc.g;
+    out[2] = acc.b;
+    out[3] = static_cast<float>(-std::expm1(-acc.tau));
+    for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
+    for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+}
+
 struct Tracer {
     const std::vector<VolumeSetup>& vs;
     const RenderSettings& st;
@@ -947,13 +958,7 @@ struct Tracer {
             int64_t hi = std::min(a.iv.k_end, k_stop);
             if (hi >= a.iv.k_begin) stats.samples_needed += static_cast<uint64_t>(hi - a.iv.k_begin + 1);
         }
-        out[0] = acc.r;
-        out[1] = acc.g;
-        out[2] = acc.b;
-        out[3] = static_cast<float>(-std::expm1(-acc.tau));
-        for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
-        // Premultiplied colour never exceeds opacity.
-        for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+        write_pixel(acc, out);
     }
 
     // ---- The adaptive integrator ------------------------------------------------------------
@@ -1166,12 +1171,7 @@ struct Tracer {
                 }
             }
         }
-        out[0] = acc.r;
-        out[1] = acc.g;
-        out[2] = acc.b;
-        out[3] = static_cast<float>(-std::expm1(-acc.tau));
-        for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
-        for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+        write_pixel(acc, out);
     }
 
     // Walks the ray through the volume's bricks (a 3D DDA in brick units) and adds one piece
