@@ -128,6 +128,61 @@ int composite_simd(Slots& s, int n, RayAcc& acc, OverlapMode mode);
 // the run's samples directly onto acc, stopping where the opacity reaches `term`. Returns the
 // sample (relative to the run) where the ray terminated, or -1; adds the samples taken.
 int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken);
+// The packet path: up to kMaxPacket rays traced together, one ray per vector lane (DESIGN.md:
+// "packets of rays"). Each lane walks its own stretches -- runs of samples with one set of
+// volumes present -- and jumps the gaps between them; every step classifies one sample of
+// every live lane (one vector per volume that some lane is in, other lanes masked off),
+// combines the samples co-located on a lane by the overlap mode (the sample array of the
+// per-ray path, one slot per lane) and composites them onto that lane's ray. A lane stops
+// where its opacity reaches the termination threshold: it takes no sample past it.
+constexpr int kMaxPacket = 16;
+constexpr int kMaxPacketVolumes = 32;  // a lane's volumes are bits of a 32-bit set
+// One volume on one lane's ray.
+struct PacketVolume {
+    int vol = 0;               // index into Packet::vols
+    int64_t kb = 0, ke = -1;   // the volume's first and last sample on the ray (partial steps)
+    float len_b = 0, len_e = 0;
+    double p[3] = {0, 0, 0};     // index position of sample kb
+    double step[3] = {0, 0, 0};  // index step per sample
+};
+// Samples k0..k1 of a lane's ray, with the volumes of set `bits` (bit j: Packet::vols[j]).
+struct PacketStretch {
+    int64_t k0 = 0, k1 = -1;
+    uint32_t bits = 0;
+};
+struct Packet {
+    std::vector<const VolumeSetup*> vols;  // the packet's volumes: one voxel type, all with
+                                           // or all without a mask, v.simd, v.seg == 0
+    std::vector<PacketVolume> on;          // lane l's volumes: [on_first[l], on_first[l + 1])
+    std::vector<PacketStretch> stretches;  // lane l's, sorted: [first[l], first[l + 1])
+    int on_first[kMaxPacket + 1] = {};
+    int first[kMaxPacket + 1] = {};
+    int lanes = 0;
+    OverlapMode mode = OverlapMode::Extinction;
+    double tau_stop = INFINITY;
+    // Results per lane.
+    RayAcc acc[kMaxPacket];
+    int64_t k_stop[kMaxPacket] = {};  // the sample where the ray terminated, if it did
+    bool terminated[kMaxPacket] = {};
+    uint64_t taken = 0;       // samples classified (live lanes of a volume only)
+    uint64_t lane_slots = 0;  // vector lanes the classifications ran (taken / lane_slots: use)
+    uint64_t overlap_steps = 0;  // lane steps where several volumes met
+    uint64_t jumped = 0;         // empty samples jumped over between stretches
+    std::vector<float> scratch_f;  // the kernel's per-volume lane arrays
+    std::vector<int32_t> scratch_i;
+    void clear() {
+        vols.clear();
+        on.clear();
+        stretches.clear();
+        lanes = 0;
+        on_first[0] = first[0] = 0;
+        taken = lane_slots = overlap_steps = jumped = 0;
+    }
+};
+// Rays per packet on this machine's vector path (its float lanes, at most kMaxPacket).
+int packet_lanes();
+// Traces the packet's rays; results in p.acc, p.k_stop, p.terminated, p.taken.
+void trace_packet_simd(Packet& p);
 // Which instruction set the vector path runs on this machine ("AVX3", "AVX2", "SSE4", ...).
 const char* simd_target();
 // Forces the scalar path everywhere (tests and the bench compare the two).

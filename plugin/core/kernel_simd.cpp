@@ -13,6 +13,9 @@
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
 
+#include <algorithm>
+#include <limits>
+
 #include "plugin/core/kernel.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -173,77 +176,90 @@ struct RunConsts {
     }
 };
 
-// Classifies samples i .. i + lanes - 1 of a run: colour, step opacity (0 where nothing is
-// there) and, when `need_tau`, optical depth. Returns false when no lane has a sample.
+// Classifies one vector of samples at clamped index positions x, y, z: colour, step opacity
+// (0 where nothing is there) and, when `need_tau`, optical depth. `active`: the lanes with a
+// sample; `len`: each lane's step length (ds but for partial segments); `partial`: the lanes
+// whose length is not ds. Returns false when no lane has a sample. Shared by the runs of one
+// ray (classify) and the packets of rays (packet_impl).
 template <ScalarType kType, bool kMask>
-HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& c, int i, int lanes,
-                         bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha, VF& tau) {
+HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
+                            hn::Mask<DF> partial, bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha,
+                            VF& tau) {
     const DF df;
     const DI di;
-    const int N = static_cast<int>(hn::Lanes(df));
     const Lut& L = *v.lut;
-    const auto active = hn::FirstN(df, static_cast<size_t>(lanes));
-    const VF fi = hn::Iota(df, static_cast<float>(i));
-    // Positions from the run start (no accumulated drift), clamped into the box.
-    VF x = hn::Min(hn::Max(hn::MulAdd(fi, c.sx, c.px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
-    VF y = hn::Min(hn::Max(hn::MulAdd(fi, c.sy, c.py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
-    VF z = hn::Min(hn::Max(hn::MulAdd(fi, c.sz, c.pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
+    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df), vds = hn::Set(df, v.ds);
     VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
     auto valid = active;
     if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
-    VF m = c.one;
+    VF m = one;
     if constexpr (kMask) {
         m = mask_at(v, x, y, z);
-        valid = hn::And(valid, hn::Gt(m, c.zero));
+        valid = hn::And(valid, hn::Gt(m, zero));
     }
     if (hn::AllFalse(df, valid)) return false;
     VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
-    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, c.zero), c.maxi));  // NaN-free index
+    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
     const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kStride / 2));
-    VF op = c.zero;
-    tau = c.zero;
+    VF op = zero;
+    tau = zero;
     gather_pair(L.e.data(), idx, cr, cg);
     gather_pair(L.e.data() + 2, idx, cb, alpha);
-    // Step lengths: ds, except the volume's first and last sample (partial segments).
-    VF len = c.vds;
-    auto general = hn::Lt(m, c.one);
-    if (c.first >= i && c.first < i + N) {
-        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.first))));
-        len = hn::IfThenElse(lane, hn::Set(df, run.len_b), len);
-        general = hn::Or(general, lane);
-    }
-    if (c.last >= i && c.last < i + N) {
-        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.last))));
-        len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
-        general = hn::Or(general, lane);
-    }
-    general = hn::And(general, valid);
+    auto general = hn::And(hn::Or(hn::Lt(m, one), partial), valid);
     const bool need_general = !hn::AllFalse(df, general);
     if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
     if (need_general && !kMask) {
         // Without a mask only partial steps are general: the optical depth over len is the
         // table's depth of a full step scaled, tau = tau(ds) len / ds (the same
         // -(len / u) ln(1 - a), without a logarithm); an opaque sample stays opaque.
-        auto opaque = hn::And(hn::Ge(op, c.one), hn::Gt(len, c.zero));
-        VF t = hn::Min(hn::Set(df, kTauMax), hn::Mul(tau, hn::Div(len, c.vds)));
+        auto opaque = hn::And(hn::Ge(op, one), hn::Gt(len, zero));
+        VF t = hn::Min(hn::Set(df, kTauMax), hn::Mul(tau, hn::Div(len, vds)));
         t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
-        VF al = hn::IfThenElse(opaque, c.one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+        VF al = hn::IfThenElse(opaque, one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
         alpha = hn::IfThenElse(general, al, alpha);
         tau = hn::IfThenElse(general, t, tau);
     } else if (need_general) {
         // alpha = 1 - (1 - a m)^(len / u), via tau = -(len / u) ln(1 - a m).
-        VF a = hn::Mul(op, hn::Min(m, c.one));
-        auto opaque = hn::And(hn::Ge(a, c.one), hn::Gt(len, c.zero));
+        VF a = hn::Mul(op, hn::Min(m, one));
+        auto opaque = hn::And(hn::Ge(a, one), hn::Gt(len, zero));
         VF ac = hn::Min(a, hn::Set(df, 0.99999994f));
         VF t = hn::Min(hn::Set(df, kTauMax),
                        hn::Mul(hn::Neg(hn::Mul(len, hn::Set(df, v.inv_unit))), hn::Log1p(df, hn::Neg(ac))));
         t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
-        VF al = hn::IfThenElse(opaque, c.one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+        VF al = hn::IfThenElse(opaque, one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
         alpha = hn::IfThenElse(general, al, alpha);
         tau = hn::IfThenElse(general, t, tau);
     }
-    alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, c.zero)), alpha);
+    alpha = hn::IfThenElseZero(hn::And(valid, hn::Gt(alpha, zero)), alpha);
     return true;
+}
+
+// Classifies samples i .. i + lanes - 1 of a run (positions from the run start, no
+// accumulated drift, clamped into the box; the volume's first and last sample are partial).
+template <ScalarType kType, bool kMask>
+HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& c, int i, int lanes,
+                         bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha, VF& tau) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    const VF fi = hn::Iota(df, static_cast<float>(i));
+    VF x = hn::Min(hn::Max(hn::MulAdd(fi, c.sx, c.px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
+    VF y = hn::Min(hn::Max(hn::MulAdd(fi, c.sy, c.py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
+    VF z = hn::Min(hn::Max(hn::MulAdd(fi, c.sz, c.pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
+    VF len = c.vds;
+    auto partial = hn::FirstN(df, 0);
+    if (c.first >= i && c.first < i + N) {
+        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.first))));
+        len = hn::IfThenElse(lane, hn::Set(df, run.len_b), len);
+        partial = hn::Or(partial, lane);
+    }
+    if (c.last >= i && c.last < i + N) {
+        auto lane = hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(c.last))));
+        len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
+        partial = hn::Or(partial, lane);
+    }
+    return classify_at<kType, kMask>(v, x, y, z, hn::FirstN(df, static_cast<size_t>(lanes)), len, partial,
+                                     need_tau, cr, cg, cb, alpha, tau);
 }
 
 // Pre-integrated classification (v.seg == 2, transfer_functions/preintegration.h): sample j
@@ -534,6 +550,219 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
     return -1;
 }
 
+// The packet path (kernel.h): one ray per lane, one sample per live lane and step. The lane
+// arrays hold each lane's sample index, its current stretch (end and set of volumes) and, per
+// volume of the packet, the lane's ray in that volume (position of its first sample, step,
+// first and last sample, their partial lengths). The optical depth in front of each lane is
+// summed in float with Kahan compensation, so long rays of faint samples stay accurate
+// without double lanes.
+template <ScalarType kType, bool kMask>
+HWY_NOINLINE void packet_impl(Packet& p) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    constexpr int M = kMaxPacket;
+    static_assert(hn::MaxLanes(DF()) <= kMaxPacket, "packet arrays hold every lane");
+    const int nv = static_cast<int>(p.vols.size());
+    // (Heap arrays: unaligned loads.) Per volume j, lane l: float arrays px py pz sx sy sz lb le at [(8 j + a) M + l], int
+    // arrays kb ke at [(2 j + a) M + l]. Lanes not on volume j keep position 0 (in every box
+    // after clamping) and kb = ke = -1 (never a partial step).
+    p.scratch_f.assign(static_cast<size_t>(nv) * 8 * M, 0.0f);
+    p.scratch_i.assign(static_cast<size_t>(nv) * 2 * M, -1);
+    float* F = p.scratch_f.data();
+    int32_t* I = p.scratch_i.data();
+    // Sample indices relative to the packet's first one: int32 in the vectors (the caller
+    // keeps a packet's samples within 2^30 of each other).
+    int64_t base = std::numeric_limits<int64_t>::max();
+    for (const auto& q : p.on) base = std::min(base, q.kb);
+    for (int l = 0; l < p.lanes; ++l)
+        for (int i = p.on_first[l]; i < p.on_first[l + 1]; ++i) {
+            const PacketVolume& q = p.on[static_cast<size_t>(i)];
+            float* f = F + static_cast<size_t>(q.vol) * 8 * M + l;
+            for (int c = 0; c < 3; ++c) {
+                f[c * M] = static_cast<float>(q.p[c]);
+                f[(3 + c) * M] = static_cast<float>(q.step[c]);
+            }
+            f[6 * M] = q.len_b;
+            f[7 * M] = q.len_e;
+            int32_t* n = I + static_cast<size_t>(q.vol) * 2 * M + l;
+            n[0] = static_cast<int32_t>(q.kb - base);
+            n[M] = static_cast<int32_t>(q.ke - base);
+        }
+    HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {}, flags[M];
+    int at[M] = {};
+    auto enter = [&](int l, const PacketStretch& q) {
+        k[l] = static_cast<int32_t>(q.k0 - base);
+        hi[l] = static_cast<int32_t>(q.k1 - base);
+        bits[l] = static_cast<int32_t>(q.bits);
+    };
+    for (int l = 0; l < p.lanes; ++l) {
+        at[l] = p.first[l];
+        p.terminated[l] = false;
+        if (p.first[l] < p.first[l + 1]) {
+            enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
+            live[l] = -1;
+        }
+    }
+    // Volumes in their order in the scene: the sequential mode combines them in that order.
+    int ord[kMaxPacketVolumes];
+    for (int j = 0; j < nv; ++j) ord[j] = j;
+    std::sort(ord, ord + nv, [&](int a, int b) { return p.vols[static_cast<size_t>(a)] < p.vols[static_cast<size_t>(b)]; });
+    const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    const VI ione = hn::Set(di, 1);
+    const VF stop = hn::Set(df, p.tau_stop < 3e38 ? static_cast<float>(p.tau_stop) : INFINITY);
+    const OverlapMode mode = p.mode;
+    // Colour in two levels: 16 steps into (pr_, pg_, pb_), then into (ar, ag, ab), so that the
+    // rounding of 1e5 faint steps stays that of 1e5 / 16 sums (as on the per-ray path).
+    VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
+    VF part_r = zero, part_g = zero, part_b = zero;
+    for (int step = 1;; ++step) {
+        const auto alive = hn::RebindMask(df, hn::Ne(hn::Load(di, live), hn::Zero(di)));
+        if (hn::AllFalse(df, alive)) break;
+        const VI vk = hn::Load(di, k), vbits = hn::Load(di, bits);
+        // One volume per lane: its premultiplied colour and depth (q*); where several meet,
+        // the slot of the sample array (s*), as in the per-ray path's run_impl.
+        VF qr = zero, qg = zero, qb = zero, qt = zero;
+        VF sr = zero, sg = zero, sb = zero, sw = zero, st = zero;
+        VI count = hn::Zero(di);
+        for (int jj = 0; jj < nv; ++jj) {
+            const int j = ord[jj];
+            const auto lanes = hn::And(alive, hn::RebindMask(df, hn::TestBit(vbits, hn::Set(di, int32_t(1) << j))));
+            if (hn::AllFalse(df, lanes)) continue;
+            const VolumeSetup& v = *p.vols[static_cast<size_t>(j)];
+            const float* f = F + static_cast<size_t>(j) * 8 * M;
+            const int32_t* n = I + static_cast<size_t>(j) * 2 * M;
+            const VI kb = hn::LoadU(di, n), ke = hn::LoadU(di, n + M);
+            const VF fk = hn::ConvertTo(df, hn::Sub(vk, kb));
+            auto pos = [&](int a) {
+                return hn::Min(hn::Max(hn::MulAdd(fk, hn::LoadU(df, f + (3 + a) * M), hn::LoadU(df, f + a * M)),
+                                       hn::Set(df, v.flo[a])),
+                               hn::Set(df, v.fhi[a]));
+            };
+            const VF x = pos(0), y = pos(1), z = pos(2);
+            const auto is_b = hn::RebindMask(df, hn::Eq(vk, kb));
+            const auto is_e = hn::RebindMask(df, hn::Eq(vk, ke));
+            const VF len = hn::IfThenElse(is_e, hn::LoadU(df, f + 7 * M),
+                                          hn::IfThenElse(is_b, hn::LoadU(df, f + 6 * M), hn::Set(df, v.ds)));
+            VF cr, cg, cb, alpha, tau;
+            p.taken += hn::CountTrue(df, lanes);
+            p.lane_slots += static_cast<uint64_t>(N);
+            if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
+                continue;
+            const auto put = hn::And(lanes, hn::Gt(alpha, zero));
+            count = hn::IfThenElse(hn::RebindMask(di, put), hn::Add(count, ione), count);
+            qr = hn::IfThenElse(put, hn::Mul(alpha, cr), qr);
+            qg = hn::IfThenElse(put, hn::Mul(alpha, cg), qg);
+            qb = hn::IfThenElse(put, hn::Mul(alpha, cb), qb);
+            qt = hn::IfThenElse(put, tau, qt);
+            if (nv > 1) {
+                VF w = mode == OverlapMode::Sequential ? hn::Mul(hn::Sub(one, sw), alpha)
+                       : mode == OverlapMode::Weighted ? alpha
+                                                        : tau;
+                w = hn::IfThenElseZero(put, w);
+                sr = hn::MulAdd(w, cr, sr);
+                sg = hn::MulAdd(w, cg, sg);
+                sb = hn::MulAdd(w, cb, sb);
+                sw = hn::Add(sw, w);
+                st = hn::Add(st, hn::IfThenElseZero(put, tau));
+            }
+        }
+        const auto several = hn::RebindMask(df, hn::Gt(count, ione));
+        if (HWY_UNLIKELY(!hn::AllFalse(df, several))) {
+            // Co-located samples of several volumes, combined as Composite does a slot.
+            VF tau, pr, pg, pb;
+            if (mode == OverlapMode::Sequential) {
+                tau = hn::Neg(hn::Log1p(df, hn::Neg(hn::Min(sw, hn::Set(df, 0.99999994f)))));
+                pr = sr, pg = sg, pb = sb;
+            } else {
+                const auto ok = hn::And(hn::Gt(st, zero), hn::Gt(sw, zero));
+                const VF a = hn::Neg(hn::Expm1(df, hn::Neg(st)));
+                const VF c = hn::IfThenElseZero(ok, hn::Div(a, hn::IfThenElse(ok, sw, one)));
+                pr = hn::Mul(sr, c), pg = hn::Mul(sg, c), pb = hn::Mul(sb, c);
+                tau = hn::IfThenElseZero(ok, st);
+            }
+            qr = hn::IfThenElse(several, pr, qr);
+            qg = hn::IfThenElse(several, pg, qg);
+            qb = hn::IfThenElse(several, pb, qb);
+            qt = hn::IfThenElse(several, tau, qt);
+            p.overlap_steps += hn::CountTrue(df, several);
+        }
+        // Front to back: the sample's colour attenuated by the depth in front of it.
+        const VF T = hn::Exp(df, hn::Neg(ts));
+        part_r = hn::MulAdd(T, qr, part_r);
+        part_g = hn::MulAdd(T, qg, part_g);
+        part_b = hn::MulAdd(T, qb, part_b);
+        if ((step & 15) == 0) {
+            ar = hn::Add(ar, part_r), ag = hn::Add(ag, part_g), ab = hn::Add(ab, part_b);
+            part_r = part_g = part_b = zero;
+        }
+        const VF y = hn::Sub(qt, tc);
+        const VF t = hn::Add(ts, y);
+        tc = hn::Sub(hn::Sub(t, ts), y);
+        ts = t;
+        const auto term = hn::And(alive, hn::Ge(ts, stop));
+        if (HWY_UNLIKELY(!hn::AllFalse(df, term))) {
+            hn::Store(hn::VecFromMask(di, hn::RebindMask(di, term)), di, flags);
+            for (int l = 0; l < N; ++l)
+                if (flags[l]) {
+                    p.terminated[l] = true;
+                    p.k_stop[l] = k[l] + base;
+                    live[l] = 0;
+                }
+        }
+        const VI next = hn::Add(vk, ione);
+        hn::Store(next, di, k);
+        const auto ended = hn::And(hn::Ne(hn::Load(di, live), hn::Zero(di)), hn::Gt(next, hn::Load(di, hi)));
+        if (HWY_UNLIKELY(!hn::AllFalse(di, ended))) {
+            // Lanes past their stretch: on to the next one (jumping a gap), or done.
+            hn::Store(hn::VecFromMask(di, ended), di, flags);
+            for (int l = 0; l < N; ++l) {
+                if (!flags[l]) continue;
+                if (++at[l] < p.first[l + 1]) {
+                    const int32_t from = k[l];
+                    enter(l, p.stretches[static_cast<size_t>(at[l])]);
+                    p.jumped += static_cast<uint64_t>(k[l] - from);
+                } else
+                    live[l] = 0;
+            }
+        }
+    }
+    HWY_ALIGN float r[M] = {}, g[M] = {}, b[M] = {}, sum[M] = {}, comp[M] = {};
+    hn::Store(hn::Add(ar, part_r), df, r);
+    hn::Store(hn::Add(ag, part_g), df, g);
+    hn::Store(hn::Add(ab, part_b), df, b);
+    hn::Store(ts, df, sum);
+    hn::Store(tc, df, comp);
+    for (int l = 0; l < p.lanes; ++l) {
+        p.acc[l].r = r[l];
+        p.acc[l].g = g[l];
+        p.acc[l].b = b[l];
+        p.acc[l].tau = static_cast<double>(sum[l]) - static_cast<double>(comp[l]);
+    }
+}
+
+void TracePacket(Packet& p) {
+    if (p.lanes == 0 || p.vols.empty()) return;
+    const bool mask = p.vols[0]->mask != nullptr;
+    switch (p.vols[0]->type) {
+        case ScalarType::Int16:
+            return mask ? packet_impl<ScalarType::Int16, true>(p) : packet_impl<ScalarType::Int16, false>(p);
+        case ScalarType::UInt16:
+            return mask ? packet_impl<ScalarType::UInt16, true>(p) : packet_impl<ScalarType::UInt16, false>(p);
+        case ScalarType::UInt8:
+            return mask ? packet_impl<ScalarType::UInt8, true>(p) : packet_impl<ScalarType::UInt8, false>(p);
+        case ScalarType::Float32:
+            return mask ? packet_impl<ScalarType::Float32, true>(p) : packet_impl<ScalarType::Float32, false>(p);
+        default:
+            return;  // not reached: packets hold vector-path volumes only
+    }
+}
+
+int PacketLanes() {
+    const DF df;
+    return std::min(static_cast<int>(hn::Lanes(df)), kMaxPacket);
+}
+
 template <bool kPre>
 void sample_run_t(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const bool mask = v.mask != nullptr;
@@ -641,6 +870,11 @@ HWY_EXPORT(SampleRun);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(Composite);
 HWY_EXPORT(SampleDirect);
+HWY_EXPORT(TracePacket);
+HWY_EXPORT(PacketLanes);
+
+void trace_packet_simd(Packet& p) { HWY_DYNAMIC_DISPATCH(TracePacket)(p); }
+int packet_lanes() { return HWY_DYNAMIC_DISPATCH(PacketLanes)(); }
 
 int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {
     return HWY_DYNAMIC_DISPATCH(SampleDirect)(v, run, acc, taken);

@@ -68,7 +68,14 @@ std::string RenderStats::str() const {
                   static_cast<unsigned long long>(single_volume_subspaces),
                   static_cast<unsigned long long>(subspaces_skipped),
                   static_cast<unsigned long long>(terminated));
-    return buf;
+    std::string out = buf;
+    if (packet_rays) {
+        std::snprintf(buf, sizeof buf, "; %llu rays in packets (%.0f%% of the lanes used)",
+                      static_cast<unsigned long long>(packet_rays),
+                      packet_lane_slots ? 100.0 * static_cast<double>(packet_samples) / packet_lane_slots : 0.0);
+        out += buf;
+    }
+    return out;
 }
 
 RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
@@ -831,9 +838,14 @@ struct Tracer {
     // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
     void trace(double nx, double ny, double t_max, float out[4], const std::vector<int>& cand) {
         out[0] = out[1] = out[2] = out[3] = 0.0f;
+        if (collect(nx, ny, t_max, cand)) march(out);
+    }
+
+    // The ray's pieces in act: each candidate volume's sample range on the ray, cut to the
+    // stretches through visible bricks. False when the ray meets no volume.
+    bool collect(double nx, double ny, double t_max, const std::vector<int>& cand) {
         const double ds = st.sample_distance;
         act.clear();
-        int64_t kmin = std::numeric_limits<int64_t>::max(), kmax = std::numeric_limits<int64_t>::min();
         for (int ci : cand) {
             const VolumeSetup& v = vs[static_cast<size_t>(ci)];
             // The ray in this volume's index space from the precomputed bases (the same ray
@@ -859,9 +871,16 @@ struct Tracer {
                 act.push_back(a);
             }
         }
-        for (const auto& a : act) kmin = std::min(kmin, a.b0), kmax = std::max(kmax, a.b1);
-        if (act.empty()) return;
+        if (act.empty()) return false;
         ++stats.rays;
+        return true;
+    }
+
+    // Marches the ray through the pieces in act (the per-ray path: smart selector, subspace
+    // sample array where volumes overlap, or the adaptive integrator).
+    void march(float out[4]) {
+        int64_t kmin = std::numeric_limits<int64_t>::max(), kmax = std::numeric_limits<int64_t>::min();
+        for (const auto& a : act) kmin = std::min(kmin, a.b0), kmax = std::max(kmax, a.b1);
         if (st.integrator == Integrator::Adaptive) {
             trace_adaptive(out);
             return;
@@ -897,6 +916,7 @@ struct Tracer {
             if (nactive == 0) {
                 if (next == std::numeric_limits<int64_t>::max()) break;
                 stats.subspaces_skipped += static_cast<uint64_t>((next - s0) / K);
+                stats.samples_jumped += static_cast<uint64_t>(next - s0);
                 s0 = next;  // jump over the empty stretch: it costs nothing
                 continue;
             }
@@ -1260,6 +1280,109 @@ struct Tracer {
         return r;
     }
 
+    // ---- Packets of rays ----------------------------------------------------------------------
+    kernel::Packet packet;
+    float* lane_out[kernel::kMaxPacket] = {};
+    int64_t packet_lo = 0, packet_hi = 0;  // the packet's sample range (32-bit lane indices)
+
+    // Adds the ray whose pieces are in act to the packet as its next lane (its pixel: out):
+    // the lane's volumes and its stretches (the pieces' ends sorted; between two ends, the
+    // set of pieces present). False when the ray takes the per-ray path instead: its samples
+    // lie too far from the packet's for 32-bit lane indices, or the packet would hold more
+    // than kMaxPacketVolumes volumes.
+    std::vector<int64_t> ends;
+    bool add_lane(float out[4]) {
+        int64_t lo = packet.lanes ? packet_lo : std::numeric_limits<int64_t>::max();
+        int64_t hi = packet.lanes ? packet_hi : std::numeric_limits<int64_t>::min();
+        size_t nvols = packet.vols.size();
+        for (const auto& a : act) {
+            lo = std::min(lo, a.iv.k_begin);
+            hi = std::max(hi, a.iv.k_end);
+            bool known = false;
+            for (size_t j = 0; j < packet.vols.size() && !known; ++j) known = packet.vols[j] == a.v;
+            if (!known) ++nvols;  // (an upper bound: pieces of one new volume count once each)
+        }
+        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        packet_lo = lo;
+        packet_hi = hi;
+        const int l = packet.lanes;
+        ends.clear();
+        uint32_t piece_bits[64];
+        if (act.size() > 64) return false;
+        for (size_t i = 0; i < act.size(); ++i) {
+            const Active& a = act[i];
+            int vol = -1;
+            for (size_t j = 0; j < packet.vols.size() && vol < 0; ++j)
+                if (packet.vols[j] == a.v) vol = static_cast<int>(j);
+            if (vol < 0) {
+                vol = static_cast<int>(packet.vols.size());
+                packet.vols.push_back(a.v);
+            }
+            piece_bits[i] = uint32_t{1} << vol;
+            bool seen = false;  // pieces of one volume share its ray
+            for (int j = packet.on_first[l]; j < static_cast<int>(packet.on.size()) && !seen; ++j)
+                seen = packet.on[static_cast<size_t>(j)].vol == vol;
+            if (!seen) {
+                kernel::PacketVolume q;
+                q.vol = vol;
+                q.kb = a.iv.k_begin;
+                q.ke = a.iv.k_end;
+                q.len_b = a.len_b;
+                q.len_e = a.len_e;
+                for (int c = 0; c < 3; ++c) q.p[c] = a.p0[c], q.step[c] = a.step[c];
+                packet.on.push_back(q);
+            }
+            ends.push_back(a.b0);
+            ends.push_back(a.b1 + 1);
+        }
+        std::sort(ends.begin(), ends.end());
+        ends.erase(std::unique(ends.begin(), ends.end()), ends.end());
+        for (size_t e = 0; e + 1 < ends.size(); ++e) {
+            uint32_t bits = 0;
+            for (size_t i = 0; i < act.size(); ++i)
+                if (act[i].b0 <= ends[e] && act[i].b1 >= ends[e]) bits |= piece_bits[i];
+            if (!bits) continue;  // a gap: jumped
+            auto& sv = packet.stretches;
+            if (static_cast<int>(sv.size()) > packet.first[l] && sv.back().bits == bits && sv.back().k1 + 1 == ends[e])
+                sv.back().k1 = ends[e + 1] - 1;
+            else
+                sv.push_back({ends[e], ends[e + 1] - 1, bits});
+        }
+        lane_out[l] = out;
+        packet.on_first[l + 1] = static_cast<int>(packet.on.size());
+        packet.first[l + 1] = static_cast<int>(packet.stretches.size());
+        ++packet.lanes;
+        return true;
+    }
+
+    // Traces the packet's lanes and writes their pixels and statistics.
+    void finish_packet() {
+        if (packet.lanes == 0) return;
+        packet.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
+        packet.mode = st.overlap;
+        kernel::trace_packet_simd(packet);
+        stats.samples += packet.taken;
+        stats.packet_samples += packet.taken;
+        stats.packet_lane_slots += packet.lane_slots;
+        stats.packet_rays += static_cast<uint64_t>(packet.lanes);
+        stats.packet_overlap_steps += packet.overlap_steps;
+        stats.samples_jumped += packet.jumped;
+        for (int l = 0; l < packet.lanes; ++l) {
+            int64_t k_stop = packet.stretches[static_cast<size_t>(packet.first[l + 1] - 1)].k1;
+            if (packet.terminated[l]) {
+                ++stats.terminated;
+                k_stop = packet.k_stop[l];
+            }
+            for (int i = packet.on_first[l]; i < packet.on_first[l + 1]; ++i) {
+                const kernel::PacketVolume& q = packet.on[static_cast<size_t>(i)];
+                const int64_t hi = std::min(q.ke, k_stop);
+                if (hi >= q.kb) stats.samples_needed += static_cast<uint64_t>(hi - q.kb + 1);
+            }
+            write_pixel(packet.acc[l], lane_out[l]);
+        }
+        packet.clear();
+    }
+
     // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
     double worldlen(double nx, double ny) const { return std::sqrt(1.0 + nx * nx * rr + ny * ny * uu); }
     double rr = 0, uu = 0;
@@ -1341,6 +1464,8 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
 
 }  // namespace
 
+constexpr int kTileSize = 16;
+
 Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                  const RenderSettings& st, RenderStats* stats, DepthLimit depth,
                  const RenderProgress& progress) {
@@ -1361,7 +1486,17 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
     // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
     // tile no volume touches costs nothing.
-    constexpr int kTile = 16;
+    // The packet path (kernel.h) when every volume is on the vector path with the one-sample
+    // rule, of one voxel type, all with or all without a mask: blocks of pixels the shape of
+    // the vector's lanes (4 x 4 for 16).
+    bool packets = st.packets && kernel::simd_enabled() && st.integrator == Integrator::Exponential && !vs.empty() &&
+                   kernel::packet_lanes() >= 4;
+    for (const auto& v : vs)
+        packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
+                  (v.mask != nullptr) == (vs[0].mask != nullptr);
+    const int lanes = packets ? kernel::packet_lanes() : 1;
+    const int bw = packets ? 4 : kTileSize, bh = packets ? lanes / 4 : 1;
+    constexpr int kTile = kTileSize;
     const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
     std::vector<PixelRect> rects;
     for (const auto& v : volumes)
@@ -1385,23 +1520,36 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                 const int x0 = tx * kTile, y0 = ty * kTile;
                 const int x1 = std::min(st.width, x0 + kTile), y1 = std::min(st.height, y0 + kTile);
                 uint64_t n = 0;
-                for (int y = y0; y < y1; ++y) {
-                    const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
-                    for (int x = x0; x < x1; ++x) {
-                        bool inside = false;
-                        for (int c : cand) {
-                            const PixelRect& q = rects[static_cast<size_t>(c)];
-                            inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
+                Tracer& tr = tracers[static_cast<size_t>(id)];
+                // Blocks of bw x bh pixels: one packet each on the packet path, else one ray
+                // at a time.
+                for (int by = y0; by < y1; by += bh)
+                    for (int bx = x0; bx < x1; bx += bw) {
+                        for (int y = by; y < std::min(y1, by + bh); ++y) {
+                            const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
+                            for (int x = bx; x < std::min(x1, bx + bw); ++x) {
+                                bool inside = false;
+                                for (int c : cand) {
+                                    const PixelRect& q = rects[static_cast<size_t>(c)];
+                                    inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
+                                }
+                                if (!inside) continue;
+                                ++n;
+                                double tmax = depth.t_max
+                                                  ? depth.t_max[static_cast<size_t>(y) * st.width + x]
+                                                  : std::numeric_limits<double>::infinity();
+                                const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
+                                float* out = img.pixel(x, y);
+                                if (!packets) {
+                                    tr.trace(nx, ny, tmax, out, cand);
+                                    continue;
+                                }
+                                out[0] = out[1] = out[2] = out[3] = 0.0f;
+                                if (tr.collect(nx, ny, tmax, cand) && !tr.add_lane(out)) tr.march(out);
+                            }
                         }
-                        if (!inside) continue;
-                        ++n;
-                        double tmax = depth.t_max
-                                          ? depth.t_max[static_cast<size_t>(y) * st.width + x]
-                                          : std::numeric_limits<double>::infinity();
-                        const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
-                        tracers[id].trace(nx, ny, tmax, img.pixel(x, y), cand);
+                        tr.finish_packet();
                     }
-                }
                 traced += n;
             },
             progress);
@@ -1416,7 +1564,12 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
             stats->subspaces += t.stats.subspaces;
             stats->single_volume_subspaces += t.stats.single_volume_subspaces;
             stats->subspaces_skipped += t.stats.subspaces_skipped;
+            stats->samples_jumped += t.stats.samples_jumped;
             stats->terminated += t.stats.terminated;
+            stats->packet_rays += t.stats.packet_rays;
+            stats->packet_samples += t.stats.packet_samples;
+            stats->packet_lane_slots += t.stats.packet_lane_slots;
+            stats->packet_overlap_steps += t.stats.packet_overlap_steps;
         }
         stats->pixels_traced = traced;
         bool any_simd = false;

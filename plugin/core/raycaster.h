@@ -55,6 +55,10 @@ struct RenderSettings {
     // Adaptive integrator: the largest error (linear RGBA, per pixel) the user accepts.
     double tolerance = 1e-3;
     int preintegration_size = 256;  // pre-integration table entries per axis
+    // Trace rays in packets (one ray per vector lane) where the scene allows it: exponential
+    // integrator, every volume on the vector path, one voxel type. Off: every ray on its own
+    // through subspaces of K samples (the paper's method; also what other scenes take).
+    bool packets = true;
 };
 
 struct RenderStats {
@@ -69,7 +73,15 @@ struct RenderStats {
     uint64_t subspaces = 0;         // subspaces sampled and composited
     uint64_t single_volume_subspaces = 0;  // ... of them with one volume (smart selector path)
     uint64_t subspaces_skipped = 0;  // subspaces jumped over (no volume touches them)
+    uint64_t samples_jumped = 0;     // empty samples between volumes jumped over (both paths)
     uint64_t terminated = 0;        // rays stopped early by opacity
+    // The packet path (rays traced a vector of rays at a time, one sample per lane and step):
+    // the rays it traced and the vector lanes its classifications ran, of which `samples`
+    // counts only the lanes with a sample (lane use = packet samples / packet_lane_slots).
+    uint64_t packet_rays = 0;
+    uint64_t packet_samples = 0;
+    uint64_t packet_lane_slots = 0;
+    uint64_t packet_overlap_steps = 0;  // lane steps where several volumes met (combined)
     std::string simd;               // instruction set of the vector path, or "scalar"
     double seconds = 0;
     std::string str() const;

@@ -118,3 +118,114 @@ TEST(Paths, SkippingFollowsTransferFunctionEdits) {
     // The high threshold leaves most bricks empty; the low one makes them all visible.
     EXPECT_LT(samples[0], samples[1]);
 }
+
+namespace {
+
+// Two cubes of `type` voxels (a ramp along x, NaN holes in the float one) overlapping by half,
+// with a third far off: rays through one volume, through the overlap, and across a gap.
+std::vector<RenderVolume> cubes_scene(ScalarType type) {
+    auto g = std::make_shared<Grid>();
+    const int n = 24;
+    g->dims = {n, n, n};
+    g->type = type;
+    g->allocate();
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const double s = i / (n - 1.0);
+                if (type == ScalarType::Float32)
+                    g->as<float>()[g->index(i, j, k)] = (i + j + k) % 11 == 0 ? NAN : static_cast<float>(s);
+                else
+                    g->as<uint8_t>()[g->index(i, j, k)] = static_cast<uint8_t>(std::lround(255 * s));
+            }
+    if (type == ScalarType::UInt8) g->rescale_slope = 1.0 / 255.0;
+    std::vector<RenderVolume> out;
+    const double offs[3] = {0, 0.5 * n, 3.0 * n};
+    const double cols[3][3] = {{0.9, 0.2, 0.2}, {0.2, 0.9, 0.3}, {0.2, 0.4, 0.9}};
+    for (int c = 0; c < 3; ++c) {
+        RenderVolume v;
+        v.name = "cube" + std::to_string(c);
+        v.grid = g;
+        v.crop = IndexBox::whole(*g);
+        v.tf.color = {{0, cols[c][0], cols[c][1], cols[c][2]}, {1, cols[c][0], cols[c][1], cols[c][2]}};
+        v.tf.opacity = {{0, 0.0}, {1, 0.3}};
+        v.transform = Mat4::translate({offs[c], offs[c], offs[c]});
+        out.push_back(v);
+    }
+    return out;
+}
+
+Camera cubes_camera() {
+    Camera c;
+    c.focal_point = {40, 40, 40};
+    c.position = {160, -60, 110};
+    c.view_up = {0, 0, 1};
+    c.view_angle = 40;
+    return c;
+}
+
+}  // namespace
+
+TEST(Paths, PacketsMatchThePerRayPath) {
+    // The packet path (a ray per vector lane, co-located samples combined in the lane) against
+    // the per-ray path (subspaces and their sample array), in every overlap mode: on cubes
+    // that overlap (8-bit, and float with NaN holes) and on the phantom (masked 16-bit
+    // volumes with empty-space skipping). Same samples and rules; only the order of float
+    // sums differs.
+    Restore restore;
+    Scene ph = phantom_scene(64);
+    struct Case {
+        std::string name;
+        std::vector<RenderVolume> volumes;
+        Camera camera;
+        RenderSettings settings;
+    };
+    RenderSettings cst;
+    cst.width = cst.height = 64;
+    cst.sample_distance = 0.5;
+    std::vector<Case> cases = {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
+                               {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
+                               {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+    for (const Case& c : cases)
+        for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction}) {
+            const std::string what = c.name + ", " + overlap_name(m);
+            RenderSettings st = c.settings;
+            st.overlap = m;
+            st.packets = true;
+            RenderStats ps;
+            Image p = render_cpu(c.volumes, c.camera, st, &ps);
+            st.packets = false;
+            RenderStats rs;
+            Image r = render_cpu(c.volumes, c.camera, st, &rs);
+            EXPECT_GT(ps.packet_rays, ps.rays / 2) << what;
+            EXPECT_EQ(rs.packet_rays, 0u) << what;
+            EXPECT_EQ(ps.rays, rs.rays) << what;
+            EXPECT_GT(ps.packet_overlap_steps, 0u) << what << ": volumes meet on some rays";
+            // A lane takes no sample past its ray's termination, nor in skipped bricks.
+            EXPECT_LE(ps.samples, ps.samples_needed) << what;
+            EXPECT_GT(ps.terminated, 0u) << what;
+            EXPECT_EQ(ps.terminated, rs.terminated) << what;
+            ImageError e = image_error(p, r);
+            EXPECT_LE(e.max_abs, 2e-4) << what << " " << e.str();
+            EXPECT_GT(image_error(p, Image(p.width, p.height)).max_abs, 0.2) << what << ": something is drawn";
+        }
+}
+
+TEST(Paths, PacketsHonourTheDepthLimit) {
+    // Opaque geometry in front (a per-pixel t_max) cuts every lane's ray where it cuts the
+    // per-ray path's.
+    Restore restore;
+    auto vols = cubes_scene(ScalarType::UInt8);
+    RenderSettings st;
+    st.width = st.height = 48;
+    std::vector<float> tmax(static_cast<size_t>(st.width) * st.height);
+    for (size_t i = 0; i < tmax.size(); ++i) tmax[i] = (i % 7 < 3) ? 150.0f : INFINITY;
+    DepthLimit d{tmax.data()};
+    st.packets = true;
+    Image p = render_cpu(vols, cubes_camera(), st, nullptr, d);
+    st.packets = false;
+    Image r = render_cpu(vols, cubes_camera(), st, nullptr, d);
+    EXPECT_LE(image_error(p, r).max_abs, 2e-4);
+    Image full = render_cpu(vols, cubes_camera(), st);
+    EXPECT_GT(image_error(p, full).max_abs, 0.05);  // the limit does cut
+}

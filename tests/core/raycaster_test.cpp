@@ -312,11 +312,14 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
     cam.view_angle = 40;
     RenderSettings st = settings(32, 32, 0.5);
     st.subspace_length = 8;
+    for (bool packets : {true, false})
     for (double gap : {0.5, 8.0}) {
         double off = 19 * (1 + gap);
         std::vector<RenderVolume> vols = {volume(g, tf), volume(g, tf, Mat4::translate({off, off, off}))};
         RenderStats stats;
+        st.packets = packets;
         render_cpu(vols, cam, st, &stats);
+        EXPECT_EQ(stats.packet_rays > 0, packets);
         // Expected: exactly the samples of each volume's own interval on every ray.
         uint64_t expect = 0;
         RayGenerator rays(cam, st.width, st.height);
@@ -330,9 +333,10 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
                                                       r.origin, r.dir, st.sample_distance, 0, INFINITY);
                     if (!iv.empty()) expect += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
                 }
-        EXPECT_EQ(stats.samples, expect) << "gap " << gap;
+        EXPECT_EQ(stats.samples, expect) << "gap " << gap << (packets ? ", packets" : ", per ray");
         if (gap > 1) {
-            EXPECT_GT(stats.subspaces_skipped, 0u);
+            EXPECT_GT(stats.samples_jumped, 0u);  // the empty stretch was jumped, not walked
+            if (!packets) EXPECT_GT(stats.subspaces_skipped, 0u);
         }
     }
 }
