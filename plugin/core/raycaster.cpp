@@ -78,8 +78,10 @@ std::string RenderStats::str() const {
     return out;
 }
 
-RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
-                                  double t_min, double t_max) {
+namespace {
+// The slab test of intersect_index_space, inline for the per-pixel loop.
+inline RayInterval slab_interval(const Vec3& o, const Vec3& d, const double lo[3], const double hi[3],
+                                 double ds, double t_min, double t_max) {
     RayInterval iv;
     double t0 = t_min, t1 = t_max;
     for (int a = 0; a < 3; ++a) {
@@ -102,6 +104,12 @@ RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const doub
     iv.k_begin = static_cast<int64_t>(std::floor(t0 / ds - 0.5)) + 1;
     iv.k_end = static_cast<int64_t>(std::ceil(t1 / ds + 0.5)) - 1;
     return iv;
+}
+}  // namespace
+
+RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
+                                  double t_min, double t_max) {
+    return slab_interval(o, d, lo, hi, ds, t_min, t_max);
 }
 
 RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
@@ -853,7 +861,7 @@ struct Tracer {
             Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
             Vec3 d = v.dF + v.dR * nx + v.dU * ny;
             if (perspective) d = d / worldlen(nx, ny);  // unit length in world space
-            RayInterval iv = intersect_index_space(o, d, v.lo, v.hi, ds, 0.0, t_max);
+            RayInterval iv = slab_interval(o, d, v.lo, v.hi, ds, 0.0, t_max);
             if (iv.empty()) continue;
             Active a;
             a.v = &v;
@@ -1306,32 +1314,35 @@ struct Tracer {
         packet_lo = lo;
         packet_hi = hi;
         const int l = packet.lanes;
+        if (act.size() <= 2) {
+            // One or two pieces (most rays): their stretches without the general sweep.
+            const bool two = act.size() == 2;
+            const int a0 = two && act[1].b0 < act[0].b0 ? 1 : 0;
+            const Active& A = act[static_cast<size_t>(a0)];
+            const Active* B = two ? &act[static_cast<size_t>(1 - a0)] : nullptr;
+            if (!B || B->b0 > A.b1) {
+                const uint32_t ba = uint32_t{1} << add_lane_volume(A, l);
+                packet.stretches.push_back({A.b0, A.b1, ba});
+                if (B) {
+                    const uint32_t bb = uint32_t{1} << add_lane_volume(*B, l);
+                    if (bb == ba && B->b0 == A.b1 + 1)
+                        packet.stretches.back().k1 = B->b1;
+                    else
+                        packet.stretches.push_back({B->b0, B->b1, bb});
+                }
+                lane_out[l] = out;
+                packet.on_first[l + 1] = static_cast<int>(packet.on.size());
+                packet.first[l + 1] = static_cast<int>(packet.stretches.size());
+                ++packet.lanes;
+                return true;
+            }
+        }
         ends.clear();
         uint32_t piece_bits[64];
         if (act.size() > 64) return false;
         for (size_t i = 0; i < act.size(); ++i) {
             const Active& a = act[i];
-            int vol = -1;
-            for (size_t j = 0; j < packet.vols.size() && vol < 0; ++j)
-                if (packet.vols[j] == a.v) vol = static_cast<int>(j);
-            if (vol < 0) {
-                vol = static_cast<int>(packet.vols.size());
-                packet.vols.push_back(a.v);
-            }
-            piece_bits[i] = uint32_t{1} << vol;
-            bool seen = false;  // pieces of one volume share its ray
-            for (int j = packet.on_first[l]; j < static_cast<int>(packet.on.size()) && !seen; ++j)
-                seen = packet.on[static_cast<size_t>(j)].vol == vol;
-            if (!seen) {
-                kernel::PacketVolume q;
-                q.vol = vol;
-                q.kb = a.iv.k_begin;
-                q.ke = a.iv.k_end;
-                q.len_b = a.len_b;
-                q.len_e = a.len_e;
-                for (int c = 0; c < 3; ++c) q.p[c] = a.p0[c], q.step[c] = a.step[c];
-                packet.on.push_back(q);
-            }
+            piece_bits[i] = uint32_t{1} << add_lane_volume(a, l);
             ends.push_back(a.b0);
             ends.push_back(a.b1 + 1);
         }
@@ -1353,6 +1364,29 @@ struct Tracer {
         packet.first[l + 1] = static_cast<int>(packet.stretches.size());
         ++packet.lanes;
         return true;
+    }
+
+    // The packet's index of piece a's volume (added when new), and the volume's ray on lane l
+    // (once: pieces of one volume share its ray).
+    int add_lane_volume(const Active& a, int l) {
+        int vol = -1;
+        for (size_t j = 0; j < packet.vols.size() && vol < 0; ++j)
+            if (packet.vols[j] == a.v) vol = static_cast<int>(j);
+        if (vol < 0) {
+            vol = static_cast<int>(packet.vols.size());
+            packet.vols.push_back(a.v);
+        }
+        for (int j = packet.on_first[l]; j < static_cast<int>(packet.on.size()); ++j)
+            if (packet.on[static_cast<size_t>(j)].vol == vol) return vol;
+        kernel::PacketVolume q;
+        q.vol = vol;
+        q.kb = a.iv.k_begin;
+        q.ke = a.iv.k_end;
+        q.len_b = a.len_b;
+        q.len_e = a.len_e;
+        for (int c = 0; c < 3; ++c) q.p[c] = a.p0[c], q.step[c] = a.step[c];
+        packet.on.push_back(q);
+        return vol;
     }
 
     // Traces the packet's lanes and writes their pixels and statistics.
