@@ -155,9 +155,15 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
 #endif
 }
 
+// Index coordinate a of a sample, q = first + offset * step, clamped into the volume's box.
+HWY_INLINE VF in_box(const VolumeSetup& v, int a, VF offset, VF step, VF first) {
+    const DF df;
+    return hn::Min(hn::Max(hn::MulAdd(offset, step, first), hn::Set(df, v.flo[a])), hn::Set(df, v.fhi[a]));
+}
+
 // The constants of one run, broadcast once.
 struct RunConsts {
-    VF sx, sy, sz, px, py, pz, one, zero, vds, maxi;
+    VF sx, sy, sz, px, py, pz, one, zero, vds;
     int64_t first, last;
     HWY_INLINE RunConsts(const VolumeSetup& v, const Run& run) {
         const DF df;
@@ -170,7 +176,6 @@ struct RunConsts {
         one = hn::Set(df, 1.0f);
         zero = hn::Zero(df);
         vds = hn::Set(df, v.ds);
-        maxi = hn::Set(df, static_cast<float>(v.lut->n - 1));
         first = run.kb - run.k0;
         last = run.ke - run.k0;
     }
@@ -243,9 +248,7 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
     const DI di;
     const int N = static_cast<int>(hn::Lanes(df));
     const VF fi = hn::Iota(df, static_cast<float>(i));
-    VF x = hn::Min(hn::Max(hn::MulAdd(fi, c.sx, c.px), hn::Set(df, v.flo[0])), hn::Set(df, v.fhi[0]));
-    VF y = hn::Min(hn::Max(hn::MulAdd(fi, c.sy, c.py), hn::Set(df, v.flo[1])), hn::Set(df, v.fhi[1]));
-    VF z = hn::Min(hn::Max(hn::MulAdd(fi, c.sz, c.pz), hn::Set(df, v.flo[2])), hn::Set(df, v.fhi[2]));
+    const VF x = in_box(v, 0, fi, c.sx, c.px), y = in_box(v, 1, fi, c.sy, c.py), z = in_box(v, 2, fi, c.sz, c.pz);
     VF len = c.vds;
     auto partial = hn::FirstN(df, 0);
     if (c.first >= i && c.first < i + N) {
@@ -290,9 +293,7 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     const PreintegrationTable& T = *v.pre;
     const auto active = hn::FirstN(df, static_cast<size_t>(lanes));
     const VF fi = hn::Iota(df, static_cast<float>(i));
-    auto px = [&](VF off, VF st, VF p, int a) {
-        return hn::Min(hn::Max(hn::MulAdd(off, st, p), hn::Set(df, v.flo[a])), hn::Set(df, v.fhi[a]));
-    };
+    auto px = [&](VF off, VF st, VF p, int a) { return in_box(v, a, off, st, p); };
     auto scalar_at = [&](double off) {
         return sample_scalar(v, static_cast<float>(run.p[0] + off * run.step[0]),
                              static_cast<float>(run.p[1] + off * run.step[1]),
@@ -424,12 +425,45 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     return true;
 }
 
+// One sample array slot per lane (kernel.h, Slots): adds the classified samples of lanes
+// `put` by the overlap mode.
+HWY_INLINE void slot_add(OverlapMode mode, hn::Mask<DF> put, VF alpha, VF tau, VF cr, VF cg, VF cb, VF& sr,
+                         VF& sg, VF& sb, VF& sw, VF& st) {
+    const DF df;
+    VF w = mode == OverlapMode::Sequential ? hn::Mul(hn::Sub(hn::Set(df, 1.0f), sw), alpha)
+           : mode == OverlapMode::Weighted ? alpha
+                                            : tau;
+    w = hn::IfThenElseZero(put, w);
+    sr = hn::MulAdd(w, cr, sr);
+    sg = hn::MulAdd(w, cg, sg);
+    sb = hn::MulAdd(w, cb, sb);
+    sw = hn::Add(sw, w);
+    if (mode != OverlapMode::Sequential) st = hn::Add(st, hn::IfThenElseZero(put, tau));
+}
+
+// A slot's combined sample as optical depth and premultiplied colour, ready to composite.
+HWY_INLINE void slot_optics(OverlapMode mode, VF sr, VF sg, VF sb, VF sw, VF st, VF& tau, VF& pr, VF& pg, VF& pb) {
+    const DF df;
+    const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    if (mode == OverlapMode::Sequential) {
+        VF a = hn::Min(sw, hn::Set(df, 0.99999994f));
+        tau = hn::Neg(hn::Log1p(df, hn::Neg(hn::Max(a, zero))));
+        pr = sr, pg = sg, pb = sb;
+    } else {
+        const auto ok = hn::And(hn::Gt(st, zero), hn::Gt(sw, zero));
+        const VF alpha = hn::Neg(hn::Expm1(df, hn::Neg(st)));
+        const VF k = hn::IfThenElseZero(ok, hn::Div(alpha, hn::IfThenElse(ok, sw, one)));
+        pr = hn::Mul(sr, k), pg = hn::Mul(sg, k), pb = hn::Mul(sb, k);
+        tau = hn::IfThenElseZero(ok, st);
+    }
+}
+
 template <ScalarType kType, bool kMask, bool kPre>
 HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
     const RunConsts c(v, run);
-    const VF one = c.one, zero = c.zero;
+    const VF zero = c.zero;
     PreCarry carry;
     for (int i = 0; i < run.n; i += N) {
         VF cr, cg, cb, alpha, tau;
@@ -446,20 +480,14 @@ HWY_INLINE void run_impl(const VolumeSetup& v, const Run& run, Slots& s, Overlap
         float* sw = s.w.data() + run.slot0 + i;
         float* st = s.t.data() + run.slot0 + i;
         // Slots are padded: whole-vector loads and stores are in bounds; inactive lanes add 0.
-        if (mode == OverlapMode::Sequential) {
-            VF w = hn::Mul(hn::Sub(one, hn::LoadU(df, sw)), alpha);
-            hn::StoreU(hn::MulAdd(w, cr, hn::LoadU(df, sr)), df, sr);
-            hn::StoreU(hn::MulAdd(w, cg, hn::LoadU(df, sg)), df, sg);
-            hn::StoreU(hn::MulAdd(w, cb, hn::LoadU(df, sb)), df, sb);
-            hn::StoreU(hn::Add(w, hn::LoadU(df, sw)), df, sw);
-        } else {
-            VF w = mode == OverlapMode::Weighted ? alpha : hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
-            hn::StoreU(hn::MulAdd(w, cr, hn::LoadU(df, sr)), df, sr);
-            hn::StoreU(hn::MulAdd(w, cg, hn::LoadU(df, sg)), df, sg);
-            hn::StoreU(hn::MulAdd(w, cb, hn::LoadU(df, sb)), df, sb);
-            hn::StoreU(hn::Add(w, hn::LoadU(df, sw)), df, sw);
-            hn::StoreU(hn::Add(hn::IfThenElseZero(hn::Gt(alpha, zero), tau), hn::LoadU(df, st)), df, st);
-        }
+        VF vr = hn::LoadU(df, sr), vg = hn::LoadU(df, sg), vb = hn::LoadU(df, sb), vw = hn::LoadU(df, sw);
+        VF vt = hn::LoadU(df, st);
+        slot_add(mode, hn::Gt(alpha, zero), alpha, tau, cr, cg, cb, vr, vg, vb, vw, vt);
+        hn::StoreU(vr, df, sr);
+        hn::StoreU(vg, df, sg);
+        hn::StoreU(vb, df, sb);
+        hn::StoreU(vw, df, sw);
+        if (mode != OverlapMode::Sequential) hn::StoreU(vt, df, st);
     }
 }
 
@@ -608,7 +636,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     int ord[kMaxPacketVolumes];
     for (int j = 0; j < nv; ++j) ord[j] = j;
     std::sort(ord, ord + nv, [&](int a, int b) { return p.vols[static_cast<size_t>(a)] < p.vols[static_cast<size_t>(b)]; });
-    const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    const VF zero = hn::Zero(df);
     const VI ione = hn::Set(di, 1);
     const VF stop = hn::Set(df, p.tau_stop < 3e38 ? static_cast<float>(p.tau_stop) : INFINITY);
     const OverlapMode mode = p.mode;
@@ -634,11 +662,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             const int32_t* n = I + static_cast<size_t>(j) * 2 * M;
             const VI kb = hn::LoadU(di, n), ke = hn::LoadU(di, n + M);
             const VF fk = hn::ConvertTo(df, hn::Sub(vk, kb));
-            auto pos = [&](int a) {
-                return hn::Min(hn::Max(hn::MulAdd(fk, hn::LoadU(df, f + (3 + a) * M), hn::LoadU(df, f + a * M)),
-                                       hn::Set(df, v.flo[a])),
-                               hn::Set(df, v.fhi[a]));
-            };
+            auto pos = [&](int a) { return in_box(v, a, fk, hn::LoadU(df, f + (3 + a) * M), hn::LoadU(df, f + a * M)); };
             const VF x = pos(0), y = pos(1), z = pos(2);
             const auto is_b = hn::RebindMask(df, hn::Eq(vk, kb));
             const auto is_e = hn::RebindMask(df, hn::Eq(vk, ke));
@@ -655,32 +679,13 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             qg = hn::IfThenElse(put, hn::Mul(alpha, cg), qg);
             qb = hn::IfThenElse(put, hn::Mul(alpha, cb), qb);
             qt = hn::IfThenElse(put, tau, qt);
-            if (nv > 1) {
-                VF w = mode == OverlapMode::Sequential ? hn::Mul(hn::Sub(one, sw), alpha)
-                       : mode == OverlapMode::Weighted ? alpha
-                                                        : tau;
-                w = hn::IfThenElseZero(put, w);
-                sr = hn::MulAdd(w, cr, sr);
-                sg = hn::MulAdd(w, cg, sg);
-                sb = hn::MulAdd(w, cb, sb);
-                sw = hn::Add(sw, w);
-                st = hn::Add(st, hn::IfThenElseZero(put, tau));
-            }
+            if (nv > 1) slot_add(mode, put, alpha, tau, cr, cg, cb, sr, sg, sb, sw, st);
         }
         const auto several = hn::RebindMask(df, hn::Gt(count, ione));
         if (HWY_UNLIKELY(!hn::AllFalse(df, several))) {
             // Co-located samples of several volumes, combined as Composite does a slot.
             VF tau, pr, pg, pb;
-            if (mode == OverlapMode::Sequential) {
-                tau = hn::Neg(hn::Log1p(df, hn::Neg(hn::Min(sw, hn::Set(df, 0.99999994f)))));
-                pr = sr, pg = sg, pb = sb;
-            } else {
-                const auto ok = hn::And(hn::Gt(st, zero), hn::Gt(sw, zero));
-                const VF a = hn::Neg(hn::Expm1(df, hn::Neg(st)));
-                const VF c = hn::IfThenElseZero(ok, hn::Div(a, hn::IfThenElse(ok, sw, one)));
-                pr = hn::Mul(sr, c), pg = hn::Mul(sg, c), pb = hn::Mul(sb, c);
-                tau = hn::IfThenElseZero(ok, st);
-            }
+            slot_optics(mode, sr, sg, sb, sw, st, tau, pr, pg, pb);
             qr = hn::IfThenElse(several, pr, qr);
             qg = hn::IfThenElse(several, pg, qg);
             qb = hn::IfThenElse(several, pb, qb);
@@ -794,28 +799,13 @@ void SampleRun(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode)
 int Composite(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
     const DF df;
     const int N = static_cast<int>(hn::Lanes(df));
-    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df);
+    const VF zero = hn::Zero(df);
     int done = -1;
     for (int j = 0; j < n && done < 0; j += N) {
         const auto active = hn::FirstN(df, static_cast<size_t>(n - j));
         VF tau, pr, pg, pb;
-        if (mode == OverlapMode::Sequential) {
-            VF a = hn::Min(hn::LoadU(df, s.w.data() + j), hn::Set(df, 0.99999994f));
-            tau = hn::Neg(hn::Log1p(df, hn::Neg(hn::Max(a, zero))));
-            pr = hn::LoadU(df, s.r.data() + j);
-            pg = hn::LoadU(df, s.g.data() + j);
-            pb = hn::LoadU(df, s.b.data() + j);
-        } else {
-            tau = hn::LoadU(df, s.t.data() + j);
-            VF w = hn::LoadU(df, s.w.data() + j);
-            auto ok = hn::And(hn::Gt(tau, zero), hn::Gt(w, zero));
-            VF alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
-            VF k = hn::IfThenElseZero(ok, hn::Div(alpha, hn::IfThenElse(ok, w, one)));
-            pr = hn::Mul(hn::LoadU(df, s.r.data() + j), k);
-            pg = hn::Mul(hn::LoadU(df, s.g.data() + j), k);
-            pb = hn::Mul(hn::LoadU(df, s.b.data() + j), k);
-            tau = hn::IfThenElseZero(ok, tau);
-        }
+        slot_optics(mode, hn::LoadU(df, s.r.data() + j), hn::LoadU(df, s.g.data() + j), hn::LoadU(df, s.b.data() + j),
+                    hn::LoadU(df, s.w.data() + j), hn::LoadU(df, s.t.data() + j), tau, pr, pg, pb);
         tau = hn::IfThenElseZero(active, hn::Max(tau, zero));
         pr = hn::IfThenElseZero(active, pr);
         pg = hn::IfThenElseZero(active, pg);

@@ -1310,7 +1310,8 @@ struct Tracer {
             for (size_t j = 0; j < packet.vols.size() && !known; ++j) known = packet.vols[j] == a.v;
             if (!known) ++nvols;  // (an upper bound: pieces of one new volume count once each)
         }
-        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes) || act.size() > 64)
+            return false;
         packet_lo = lo;
         packet_hi = hi;
         const int l = packet.lanes;
@@ -1339,7 +1340,6 @@ struct Tracer {
         }
         ends.clear();
         uint32_t piece_bits[64];
-        if (act.size() > 64) return false;
         for (size_t i = 0; i < act.size(); ++i) {
             const Active& a = act[i];
             piece_bits[i] = uint32_t{1} << add_lane_volume(a, l);
