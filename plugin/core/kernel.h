@@ -162,6 +162,7 @@ struct Packet {
     double tau_stop = INFINITY;
     // Results per lane.
     RayAcc acc[kMaxPacket];
+    float opacity[kMaxPacket] = {};  // 1 - exp(-acc.tau), in float (the pixel's alpha)
     int64_t k_stop[kMaxPacket] = {};  // the sample where the ray terminated, if it did
     bool terminated[kMaxPacket] = {};
     uint64_t taken = 0;       // samples classified (live lanes of a volume only)
@@ -179,6 +180,26 @@ struct Packet {
         taken = lane_slots = overlap_steps = jumped = 0;
     }
 };
+// The rays of a packet's pixels, for the slab tests of box_rays_simd.
+struct RayBlock {
+    int n = 0;  // rays (lanes); the arrays are read in whole vectors up to kMaxPacket
+    double nx[kMaxPacket] = {}, ny[kMaxPacket] = {};  // normalised pixel coordinates
+    double t_max[kMaxPacket] = {};                    // depth limit per ray
+    bool perspective = true;
+    double rr = 0, uu = 0;  // |right'|^2 and |up'|^2: a perspective ray's world length
+    double ds = 1;          // sample distance
+};
+// The block's rays against one volume's box, lane by lane: what the per-ray slab test
+// (intersect_index_space) and the ray's set-up give, computed a vector of rays at a time.
+struct BoxRays {
+    double kb[kMaxPacket], ke[kMaxPacket];  // first and last sample (whole numbers); ke < kb: missed
+    double t_in[kMaxPacket], t_out[kMaxPacket];
+    double o[3][kMaxPacket], d[3][kMaxPacket];  // the ray in index space (unit world length)
+    double p0[3][kMaxPacket];                   // index position of sample kb
+    double len_b[kMaxPacket], len_e[kMaxPacket];  // partial segment lengths of kb and ke
+};
+void box_rays_simd(const VolumeSetup& v, const RayBlock& b, BoxRays& out);
+
 // Rays per packet on this machine's vector path (its float lanes, at most kMaxPacket).
 int packet_lanes();
 // Traces the packet's rays; results in p.acc, p.k_stop, p.terminated, p.taken.

@@ -733,6 +733,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         }
     }
     HWY_ALIGN float r[M] = {}, g[M] = {}, b[M] = {}, sum[M] = {}, comp[M] = {};
+    hn::StoreU(hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(ts, tc)))), df, p.opacity);
     hn::Store(hn::Add(ar, part_r), df, r);
     hn::Store(hn::Add(ag, part_g), df, g);
     hn::Store(hn::Add(ab, part_b), df, b);
@@ -743,6 +744,66 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         p.acc[l].g = g[l];
         p.acc[l].b = b[l];
         p.acc[l].tau = static_cast<double>(sum[l]) - static_cast<double>(comp[l]);
+    }
+}
+
+// The slab test of slab_interval (raycaster.cpp) for a vector of rays in double: the same
+// operations in the same order, so a ray gets the samples the per-ray path gives it (up to
+// the rounding of fused multiply-adds).
+HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const RayBlock& b, BoxRays& out) {
+    const hn::ScalableTag<double> dd;
+    using VD = hn::Vec<decltype(dd)>;
+    const int N = static_cast<int>(hn::Lanes(dd));
+    const VD zero = hn::Zero(dd), one = hn::Set(dd, 1.0), half = hn::Set(dd, 0.5), ds = hn::Set(dd, b.ds);
+    const double* o0 = &v.o0.x;
+    const double* oR = &v.oR.x;
+    const double* oU = &v.oU.x;
+    const double* dF = &v.dF.x;
+    const double* dR = &v.dR.x;
+    const double* dU = &v.dU.x;
+    for (int i = 0; i < b.n; i += N) {
+        const VD nx = hn::LoadU(dd, b.nx + i), ny = hn::LoadU(dd, b.ny + i);
+        VD o[3], d[3];
+        VD w = one;
+        if (b.perspective)
+            w = hn::Sqrt(hn::Add(hn::Add(one, hn::Mul(hn::Mul(nx, nx), hn::Set(dd, b.rr))),
+                                 hn::Mul(hn::Mul(ny, ny), hn::Set(dd, b.uu))));
+        VD t0 = zero, t1 = hn::LoadU(dd, b.t_max + i);
+        auto bad = hn::Lt(one, zero);  // all false
+        for (int a = 0; a < 3; ++a) {
+            o[a] = hn::Add(hn::Add(hn::Set(dd, o0[a]), hn::Mul(hn::Set(dd, oR[a]), nx)), hn::Mul(hn::Set(dd, oU[a]), ny));
+            d[a] = hn::Add(hn::Add(hn::Set(dd, dF[a]), hn::Mul(hn::Set(dd, dR[a]), nx)), hn::Mul(hn::Set(dd, dU[a]), ny));
+            if (b.perspective) d[a] = hn::Div(d[a], w);
+            const VD lo = hn::Set(dd, v.lo[a]), hi = hn::Set(dd, v.hi[a]);
+            // Parallel to this pair of faces: inside the slab for every t, or never.
+            const auto flat = hn::Eq(d[a], zero);
+            bad = hn::Or(bad, hn::And(flat, hn::Or(hn::Lt(o[a], lo), hn::Gt(o[a], hi))));
+            const VD inv = hn::Div(one, hn::IfThenElse(flat, one, d[a]));
+            const VD ta = hn::Mul(hn::Sub(lo, o[a]), inv), tb = hn::Mul(hn::Sub(hi, o[a]), inv);
+            t0 = hn::IfThenElse(flat, t0, hn::Max(t0, hn::Min(ta, tb)));
+            t1 = hn::IfThenElse(flat, t1, hn::Min(t1, hn::Max(ta, tb)));
+        }
+        const auto ok = hn::AndNot(bad, hn::And(hn::Gt(t1, t0), hn::And(hn::IsFinite(t0), hn::IsFinite(t1))));
+        // Sample k owns [(k - 1/2) ds, (k + 1/2) ds): every k whose segment meets (t0, t1).
+        const VD kb = hn::IfThenElse(ok, hn::Add(hn::Floor(hn::Sub(hn::Div(t0, ds), half)), one), zero);
+        const VD ke = hn::IfThenElse(ok, hn::Sub(hn::Ceil(hn::Add(hn::Div(t1, ds), half)), one), hn::Set(dd, -1.0));
+        auto seg = [&](VD k) {
+            const VD a = hn::Max(t0, hn::Mul(hn::Sub(k, half), ds));
+            const VD c = hn::Min(t1, hn::Mul(hn::Add(k, half), ds));
+            return hn::Max(zero, hn::Sub(c, a));
+        };
+        hn::StoreU(kb, dd, out.kb + i);
+        hn::StoreU(ke, dd, out.ke + i);
+        hn::StoreU(t0, dd, out.t_in + i);
+        hn::StoreU(t1, dd, out.t_out + i);
+        hn::StoreU(seg(kb), dd, out.len_b + i);
+        hn::StoreU(seg(ke), dd, out.len_e + i);
+        const VD tk = hn::Mul(kb, ds);
+        for (int a = 0; a < 3; ++a) {
+            hn::StoreU(o[a], dd, out.o[a] + i);
+            hn::StoreU(d[a], dd, out.d[a] + i);
+            hn::StoreU(hn::Add(o[a], hn::Mul(d[a], tk)), dd, out.p0[a] + i);
+        }
     }
 }
 
@@ -862,6 +923,9 @@ HWY_EXPORT(Composite);
 HWY_EXPORT(SampleDirect);
 HWY_EXPORT(TracePacket);
 HWY_EXPORT(PacketLanes);
+HWY_EXPORT(BoxRaysImpl);
+
+void box_rays_simd(const VolumeSetup& v, const RayBlock& b, BoxRays& out) { HWY_DYNAMIC_DISPATCH(BoxRaysImpl)(v, b, out); }
 
 void trace_packet_simd(Packet& p) { HWY_DYNAMIC_DISPATCH(TracePacket)(p); }
 int packet_lanes() { return HWY_DYNAMIC_DISPATCH(PacketLanes)(); }

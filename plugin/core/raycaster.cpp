@@ -823,13 +823,16 @@ struct Active {
 
 // A ray's pixel from its accumulator: premultiplied colour, opacity 1 - exp(-tau), clamped
 // to [0, 1], colour never above opacity.
-void write_pixel(const kernel::RayAcc& acc, float out[4]) {
+void write_pixel(const kernel::RayAcc& acc, float opacity, float out[4]) {
     out[0] = acc.r;
     out[1] = acc.g;
     out[2] = acc.b;
-    out[3] = static_cast<float>(-std::expm1(-acc.tau));
+    out[3] = opacity;
     for (int c = 0; c < 4; ++c) out[c] = std::clamp(out[c], 0.0f, 1.0f);
     for (int c = 0; c < 3; ++c) out[c] = std::min(out[c], out[3]);
+}
+void write_pixel(const kernel::RayAcc& acc, float out[4]) {
+    write_pixel(acc, static_cast<float>(-std::expm1(-acc.tau)), out);
 }
 
 struct Tracer {
@@ -863,7 +866,8 @@ struct Tracer {
             if (perspective) d = d / worldlen(nx, ny);  // unit length in world space
             RayInterval iv = slab_interval(o, d, v.lo, v.hi, ds, 0.0, t_max);
             if (iv.empty()) continue;
-            Active a;
+            // Built in place (a copy of a stack temporary stalled on store forwarding).
+            Active& a = act.emplace_back();
             a.v = &v;
             a.iv = iv;
             a.b0 = iv.k_begin;
@@ -874,9 +878,10 @@ struct Tracer {
             a.len_e = static_cast<float>(segment_length(iv.k_end, ds, iv.t_in, iv.t_out));
             stats.samples_inside += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
             if (v.skip) {
-                if (!add_visible_pieces(a, o, d, ds)) continue;
-            } else {
-                act.push_back(a);
+                // The visible pieces replace the whole interval.
+                const Active whole = a;
+                act.pop_back();
+                add_visible_pieces(whole, o, d, ds);
             }
         }
         if (act.empty()) return false;
@@ -1317,26 +1322,18 @@ struct Tracer {
         const int l = packet.lanes;
         if (act.size() <= 2) {
             // One or two pieces (most rays): their stretches without the general sweep.
-            const bool two = act.size() == 2;
-            const int a0 = two && act[1].b0 < act[0].b0 ? 1 : 0;
-            const Active& A = act[static_cast<size_t>(a0)];
-            const Active* B = two ? &act[static_cast<size_t>(1 - a0)] : nullptr;
-            if (!B || B->b0 > A.b1) {
-                const uint32_t ba = uint32_t{1} << add_lane_volume(A, l);
-                packet.stretches.push_back({A.b0, A.b1, ba});
-                if (B) {
-                    const uint32_t bb = uint32_t{1} << add_lane_volume(*B, l);
-                    if (bb == ba && B->b0 == A.b1 + 1)
-                        packet.stretches.back().k1 = B->b1;
-                    else
-                        packet.stretches.push_back({B->b0, B->b1, bb});
-                }
-                lane_out[l] = out;
-                packet.on_first[l + 1] = static_cast<int>(packet.on.size());
-                packet.first[l + 1] = static_cast<int>(packet.stretches.size());
-                ++packet.lanes;
-                return true;
+            const int nh = static_cast<int>(act.size());
+            const int a0 = nh == 2 && act[1].b0 < act[0].b0 ? 1 : 0;
+            int64_t kb[2], ke[2];
+            uint32_t bits[2];
+            for (int i = 0; i < nh; ++i) {
+                const Active& a = act[static_cast<size_t>(i == 0 ? a0 : 1 - a0)];
+                kb[i] = a.b0;
+                ke[i] = a.b1;
+                bits[i] = uint32_t{1} << add_lane_volume(a, l);
             }
+            end_lane(nh, kb, ke, bits, out);
+            return true;
         }
         ends.clear();
         uint32_t piece_bits[64];
@@ -1412,9 +1409,135 @@ struct Tracer {
                 const int64_t hi = std::min(q.ke, k_stop);
                 if (hi >= q.kb) stats.samples_needed += static_cast<uint64_t>(hi - q.kb + 1);
             }
-            write_pixel(packet.acc[l], lane_out[l]);
+            write_pixel(packet.acc[l], packet.opacity[l], lane_out[l]);
         }
         packet.clear();
+    }
+
+    // The packet path's block of pixels: their rays (block.n of them, pixels block_out) are
+    // tested against each candidate volume's box a vector of rays at a time, then each ray
+    // with a volume on it becomes a lane of the packet (or, when it does not fit one, is
+    // marched on its own), and the packet is traced.
+    kernel::RayBlock block;
+    float* block_out[kernel::kMaxPacket] = {};
+    std::vector<kernel::BoxRays> boxes;
+    void trace_block(const std::vector<int>& cand) {
+        if (block.n == 0) return;
+        block.ds = st.sample_distance;
+        if (boxes.size() < cand.size()) boxes.resize(cand.size());
+        for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd(vs[static_cast<size_t>(cand[c])], block, boxes[c]);
+        for (int l = 0; l < block.n; ++l) {
+            if (simple_lane(cand, l)) continue;
+            act.clear();
+            for (size_t c = 0; c < cand.size(); ++c) {
+                const kernel::BoxRays& B = boxes[c];
+                if (B.ke[l] < B.kb[l]) continue;
+                const VolumeSetup& v = vs[static_cast<size_t>(cand[c])];
+                Active& a = act.emplace_back();
+                a.v = &v;
+                a.iv.t_in = B.t_in[l];
+                a.iv.t_out = B.t_out[l];
+                a.iv.k_begin = a.b0 = static_cast<int64_t>(B.kb[l]);
+                a.iv.k_end = a.b1 = static_cast<int64_t>(B.ke[l]);
+                a.p0 = {B.p0[0][l], B.p0[1][l], B.p0[2][l]};
+                a.step = Vec3{B.d[0][l], B.d[1][l], B.d[2][l]} * block.ds;
+                a.len_b = static_cast<float>(B.len_b[l]);
+                a.len_e = static_cast<float>(B.len_e[l]);
+                stats.samples_inside += static_cast<uint64_t>(a.b1 - a.b0 + 1);
+                if (v.skip) {
+                    const Active whole = a;
+                    act.pop_back();
+                    add_visible_pieces(whole, {B.o[0][l], B.o[1][l], B.o[2][l]}, {B.d[0][l], B.d[1][l], B.d[2][l]},
+                                       block.ds);
+                }
+            }
+            if (act.empty()) continue;
+            ++stats.rays;
+            if (!add_lane(block_out[l])) march(block_out[l]);
+        }
+        block.n = 0;
+        finish_packet();
+    }
+
+    // Lane l of the block straight from the box tests when its ray meets one or two volumes,
+    // none with skipping bricks (most rays): add_lane's stretches without the pieces in act.
+    // False when it takes the general way (more volumes, bricks, or not fitting the packet);
+    // true when it is done (added as a lane, or meeting no volume).
+    bool simple_lane(const std::vector<int>& cand, int l) {
+        int hit[2], nh = 0;
+        for (size_t c = 0; c < cand.size(); ++c) {
+            const kernel::BoxRays& B = boxes[c];
+            if (B.ke[l] < B.kb[l]) continue;
+            if (nh == 2 || vs[static_cast<size_t>(cand[c])].skip) return false;
+            hit[nh++] = static_cast<int>(c);
+        }
+        if (nh == 0) return true;
+        if (nh == 2 && boxes[static_cast<size_t>(hit[1])].kb[l] < boxes[static_cast<size_t>(hit[0])].kb[l])
+            std::swap(hit[0], hit[1]);
+        int64_t kb[2], ke[2];
+        int64_t lo = packet.lanes ? packet_lo : std::numeric_limits<int64_t>::max();
+        int64_t hi = packet.lanes ? packet_hi : std::numeric_limits<int64_t>::min();
+        int vol[2];
+        size_t nvols = packet.vols.size();
+        for (int i = 0; i < nh; ++i) {
+            const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
+            kb[i] = static_cast<int64_t>(B.kb[l]);
+            ke[i] = static_cast<int64_t>(B.ke[l]);
+            lo = std::min(lo, kb[i]);
+            hi = std::max(hi, ke[i]);
+            const VolumeSetup* v = &vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])];
+            vol[i] = -1;
+            for (size_t j = 0; j < packet.vols.size() && vol[i] < 0; ++j)
+                if (packet.vols[j] == v) vol[i] = static_cast<int>(j);
+            if (vol[i] < 0) vol[i] = static_cast<int>(nvols++);
+        }
+        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        packet_lo = lo;
+        packet_hi = hi;
+        for (int i = 0; i < nh; ++i) {
+            const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
+            if (vol[i] == static_cast<int>(packet.vols.size()))
+                packet.vols.push_back(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
+            kernel::PacketVolume& q = packet.on.emplace_back();
+            q.vol = vol[i];
+            q.kb = kb[i];
+            q.ke = ke[i];
+            q.len_b = static_cast<float>(B.len_b[l]);
+            q.len_e = static_cast<float>(B.len_e[l]);
+            for (int c = 0; c < 3; ++c) q.p[c] = B.p0[c][l], q.step[c] = B.d[c][l] * block.ds;
+            stats.samples_inside += static_cast<uint64_t>(ke[i] - kb[i] + 1);
+        }
+        const uint32_t bits[2] = {uint32_t{1} << vol[0], uint32_t{1} << vol[1 % nh]};
+        ++stats.rays;
+        end_lane(nh, kb, ke, bits, block_out[l]);
+        return true;
+    }
+
+    // The stretches of a lane with one or two pieces (samples kb[i]..ke[i] of the volumes in
+    // bits[i], kb[0] <= kb[1]), and the lane closed with its pixel out.
+    void end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out) {
+        auto& sv = packet.stretches;
+        if (nh == 1 || kb[1] > ke[0]) {
+            sv.push_back({kb[0], ke[0], bits[0]});
+            if (nh == 2) {
+                if (bits[1] == bits[0] && kb[1] == ke[0] + 1)
+                    sv.back().k1 = ke[1];  // touching pieces of one volume
+                else
+                    sv.push_back({kb[1], ke[1], bits[1]});
+            }
+        } else {
+            // Overlapping: the first alone, both, then the longer one alone.
+            if (kb[0] < kb[1]) sv.push_back({kb[0], kb[1] - 1, bits[0]});
+            const int64_t both_end = std::min(ke[0], ke[1]);
+            sv.push_back({kb[1], both_end, bits[0] | bits[1]});
+            if (ke[0] > both_end) sv.push_back({both_end + 1, ke[0], bits[0]});
+            if (ke[1] > both_end) sv.push_back({both_end + 1, ke[1], bits[1]});
+        }
+        const int n = packet.lanes;
+        lane_out[n] = out;
+        packet.on_first[n + 1] = static_cast<int>(packet.on.size());
+        packet.first[n + 1] = static_cast<int>(sv.size());
+        ++packet.lanes;
     }
 
     // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
@@ -1516,6 +1639,9 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         tracers.back().rr = dot(fr.right, fr.right);
         tracers.back().uu = dot(fr.up, fr.up);
         tracers.back().perspective = !fr.parallel;
+        tracers.back().block.perspective = !fr.parallel;
+        tracers.back().block.rr = tracers.back().rr;
+        tracers.back().block.uu = tracers.back().uu;
     }
     // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
@@ -1523,7 +1649,7 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
     // The packet path (kernel.h) when every volume is on the vector path with the one-sample
     // rule, of one voxel type, all with or all without a mask: blocks of pixels the shape of
     // the vector's lanes (4 x 4 for 16).
-    bool packets = st.packets && kernel::simd_enabled() && st.integrator == Integrator::Exponential && !vs.empty() &&
+    bool packets = !st.sample_array && kernel::simd_enabled() && st.integrator == Integrator::Exponential && !vs.empty() &&
                    kernel::packet_lanes() >= 4;
     for (const auto& v : vs)
         packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
@@ -1579,10 +1705,14 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                                     continue;
                                 }
                                 out[0] = out[1] = out[2] = out[3] = 0.0f;
-                                if (tr.collect(nx, ny, tmax, cand) && !tr.add_lane(out)) tr.march(out);
+                                kernel::RayBlock& b = tr.block;
+                                b.nx[b.n] = nx;
+                                b.ny[b.n] = ny;
+                                b.t_max[b.n] = tmax;
+                                tr.block_out[b.n++] = out;
                             }
                         }
-                        tr.finish_packet();
+                        if (packets) tr.trace_block(cand);
                     }
                 traced += n;
             },

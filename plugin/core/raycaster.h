@@ -55,10 +55,14 @@ struct RenderSettings {
     // Adaptive integrator: the largest error (linear RGBA, per pixel) the user accepts.
     double tolerance = 1e-3;
     int preintegration_size = 256;  // pre-integration table entries per axis
-    // Trace rays in packets (one ray per vector lane) where the scene allows it: exponential
-    // integrator, every volume on the vector path, one voxel type. Off: every ray on its own
-    // through subspaces of K samples (the paper's method; also what other scenes take).
-    bool packets = true;
+    // CPU: the paper's method for every ray, subspaces of K samples with a sample array where
+    // volumes overlap. Off (the default): rays are traced in packets (one ray per vector
+    // lane) where the scene allows it (exponential integrator, every volume on the vector
+    // path, one voxel type), which combine the samples of one point at once by the overlap
+    // mode, with no array and no K; other scenes go ray by ray through subspaces. The picture
+    // is the same either way. The GLSL backend always uses the sample array (combining per
+    // step in registers measured no faster on llvmpipe).
+    bool sample_array = false;
 };
 
 struct RenderStats {

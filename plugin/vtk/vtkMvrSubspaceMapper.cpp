@@ -81,6 +81,7 @@ void vtkMvrSubspaceMapper::PrintSelf(ostream& os, vtkIndent indent) {
     this->Superclass::PrintSelf(os, indent);
     os << indent << "OverlapMode: " << this->OverlapMode << "\n";
     os << indent << "SubspaceLength: " << this->SubspaceLength << "\n";
+    os << indent << "SampleArray: " << (this->SampleArray ? "on" : "off") << "\n";
     os << indent << "TerminationOpacity: " << this->TerminationOpacity << "\n";
     os << indent << "NumberOfThreads: " << this->NumberOfThreads << "\n";
     os << indent << "Backend: "
@@ -228,6 +229,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     st.height = h;
     st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : 1.0;
     st.subspace_length = this->SubspaceLength;
+    st.sample_array = this->SampleArray;
     st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
     st.termination = this->TerminationOpacity;
     st.threads = this->NumberOfThreads;

@@ -96,6 +96,15 @@ public:
     ///@}
 
     ///@{
+    /// CPU backend: the paper's subspace sample array for every ray (default off: packets of
+    /// rays that combine the samples of one point at once, with no array; K then does
+    /// nothing). The picture is the same either way (mvr::RenderSettings::sample_array).
+    vtkSetMacro(SampleArray, bool);
+    vtkGetMacro(SampleArray, bool);
+    vtkBooleanMacro(SampleArray, bool);
+    ///@}
+
+    ///@{
     /**
      * How the ray integral is taken between samples (mvr::Integrator, docs/integrators.md):
      * Exponential (default), Preintegrated (every port), Trapezoid or Adaptive (error
@@ -157,6 +166,7 @@ protected:
 
     int OverlapMode = Extinction;
     int SubspaceLength = 32;
+    bool SampleArray = false;
     double TerminationOpacity = 0.99;
     int NumberOfThreads = 0;
     int Backend = CPU;

@@ -191,10 +191,10 @@ TEST(Paths, PacketsMatchThePerRayPath) {
             const std::string what = c.name + ", " + overlap_name(m);
             RenderSettings st = c.settings;
             st.overlap = m;
-            st.packets = true;
+            st.sample_array = false;
             RenderStats ps;
             Image p = render_cpu(c.volumes, c.camera, st, &ps);
-            st.packets = false;
+            st.sample_array = true;
             RenderStats rs;
             Image r = render_cpu(c.volumes, c.camera, st, &rs);
             EXPECT_GT(ps.packet_rays, ps.rays / 2) << what;
@@ -221,9 +221,9 @@ TEST(Paths, PacketsHonourTheDepthLimit) {
     std::vector<float> tmax(static_cast<size_t>(st.width) * st.height);
     for (size_t i = 0; i < tmax.size(); ++i) tmax[i] = (i % 7 < 3) ? 150.0f : INFINITY;
     DepthLimit d{tmax.data()};
-    st.packets = true;
+    st.sample_array = false;
     Image p = render_cpu(vols, cubes_camera(), st, nullptr, d);
-    st.packets = false;
+    st.sample_array = true;
     Image r = render_cpu(vols, cubes_camera(), st, nullptr, d);
     EXPECT_LE(image_error(p, r).max_abs, 2e-4);
     Image full = render_cpu(vols, cubes_camera(), st);

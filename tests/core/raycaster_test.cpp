@@ -317,7 +317,7 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
         double off = 19 * (1 + gap);
         std::vector<RenderVolume> vols = {volume(g, tf), volume(g, tf, Mat4::translate({off, off, off}))};
         RenderStats stats;
-        st.packets = packets;
+        st.sample_array = !packets;
         render_cpu(vols, cam, st, &stats);
         EXPECT_EQ(stats.packet_rays > 0, packets);
         // Expected: exactly the samples of each volume's own interval on every ray.

@@ -198,6 +198,8 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         st.height = o.height;
         st.sample_distance = 1.0;
         st.subspace_length = cf.k;
+        // K exists only with the sample array: the K sweep is the paper's method.
+        st.sample_array = o.sample_array || cf.experiment == "k-sweep";
         bool overlapping = false;
         for (size_t a = 0; a < cs.volumes.size(); ++a)
             for (size_t b = a + 1; b < cs.volumes.size(); ++b)
@@ -245,6 +247,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             m->SetBackendToGL();
             m->SetSampleDistance(static_cast<float>(st.sample_distance));
             m->SetSubspaceLength(st.subspace_length);
+            m->SetSampleArray(st.sample_array);
             m->SetOverlapMode(static_cast<int>(st.overlap));
             m->SetTerminationOpacity(st.termination);
             auto parts = vtkconv::make_vtk_volumes(cs.volumes, m);

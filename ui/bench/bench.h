@@ -20,6 +20,9 @@ struct BenchOptions {
     std::vector<double> gaps{-0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0};  // cube sizes
     std::vector<int> ks{10, 20, 30, 40, 50, 60, 70, 80, 90, 100};
     int default_k = 40;
+    // The placements with the CPU's sample array for every ray (RenderSettings::sample_array)
+    // instead of its packets; the K sweep always uses the array (K exists only there).
+    bool sample_array = false;
     bool vtk = true;  // VTK's own mapper (needs an X display)
     // Which of mvr-cpu, mvr-gl, vtk-multivolume, vtk-separate run (empty: all).
     std::vector<std::string> backends;

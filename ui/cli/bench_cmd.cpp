@@ -147,6 +147,8 @@ int cmd_bench(int argc, char** argv) {
             cli::parse_size(value(), "--size", &o.width, &o.height, 8);
         } else if (a == "--no-vtk") {
             o.vtk = false;
+        } else if (a == "--sample-array") {
+            o.sample_array = true;
         } else if (a == "--backends") {
             std::stringstream ss(value());
             std::string b;
@@ -166,7 +168,7 @@ int cmd_bench(int argc, char** argv) {
             ks_given = true;
         } else {
             fail("unknown bench option " + a +
-                 " (--quick, --out DIR, --frames N, --size WxH, --no-vtk, --backends B,.., --cubes N,.., --gaps G,.., --ks K,..|none)");
+                 " (--quick, --out DIR, --frames N, --size WxH, --no-vtk, --sample-array, --backends B,.., --cubes N,.., --gaps G,.., --ks K,..|none)");
         }
     }
     if (o.quick) {
