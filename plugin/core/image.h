@@ -2,17 +2,47 @@
 // that every speed figure is reported with (linear RGBA against a reference).
 #pragma once
 
+#include <memory>
+#include <new>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace mvr {
 
+// An allocator whose elements are default-initialised: a vector resized with it leaves
+// floats unwritten (Image's kUninitialised), where std::allocator would zero them.
+template <typename T>
+struct DefaultInitAllocator : std::allocator<T> {
+    template <typename U>
+    struct rebind {
+        using other = DefaultInitAllocator<U>;
+    };
+    DefaultInitAllocator() = default;
+    template <typename U>
+    DefaultInitAllocator(const DefaultInitAllocator<U>&) {}
+    template <typename U>
+    void construct(U* p) {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <typename U, typename... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+};
+
 struct Image {
     int width = 0, height = 0;
-    std::vector<float> rgba;  // premultiplied, 4 floats per pixel, row-major from the top
+    // premultiplied, 4 floats per pixel, row-major from the top
+    std::vector<float, DefaultInitAllocator<float>> rgba;
 
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgba(static_cast<size_t>(w) * h * 4, 0.0f) {}
+    // Pixels left unwritten, for a renderer that writes every one (the CPU backend: clearing
+    // 4 MB first cost a tenth of a small frame).
+    struct Uninitialised {};
+    static constexpr Uninitialised kUninitialised{};
+    Image(int w, int h, Uninitialised) : width(w), height(h) { rgba.resize(static_cast<size_t>(w) * h * 4); }
     float* pixel(int x, int y) { return &rgba[(static_cast<size_t>(y) * width + x) * 4]; }
     const float* pixel(int x, int y) const {
         return &rgba[(static_cast<size_t>(y) * width + x) * 4];

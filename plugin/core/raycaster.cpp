@@ -4,6 +4,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
 #include <cstdio>
 #include <initializer_list>
 #include <limits>
@@ -11,6 +13,8 @@
 #include <map>
 #include <mutex>
 #include <tuple>
+
+#include <unistd.h>
 
 #include "plugin/base/error.h"
 #include "plugin/core/kernel.h"
@@ -1553,6 +1557,78 @@ int thread_count(int requested) {
     return h ? static_cast<int>(h) : 1;
 }
 
+// Worker threads kept between frames: starting and joining threads for every frame cost
+// about 0.1 ms of system time, a quarter of a small frame. One frame at a time uses them (a
+// render that finds them busy, from another thread, starts its own).
+class WorkerPool {
+public:
+    ~WorkerPool() {
+        if (pid_ != getpid()) {  // a forked child: the workers are its parent's
+            for (auto& t : threads_) t.detach();
+            return;
+        }
+        {
+            std::lock_guard<std::mutex> lock(m_);
+            stop_ = true;
+        }
+        wake_.notify_all();
+        for (auto& t : threads_) t.join();
+    }
+    // Runs job(0) here and job(1) .. job(n - 1) on the workers; false (nothing run) when the
+    // pool is in use.
+    bool run(int n, const std::function<void(int)>& job) {
+        std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
+        if (!busy.owns_lock() || pid_ != getpid()) return false;
+        {
+            std::lock_guard<std::mutex> lock(m_);
+            while (static_cast<int>(threads_.size()) < n - 1) {
+                const int id = static_cast<int>(threads_.size()) + 1;
+                threads_.emplace_back([this, id] { loop(id); });
+            }
+            job_ = &job;
+            workers_ = n - 1;
+            remaining_ = n - 1;
+            ++generation_;
+        }
+        wake_.notify_all();
+        job(0);
+        std::unique_lock<std::mutex> lock(m_);
+        done_.wait(lock, [&] { return remaining_ == 0; });
+        job_ = nullptr;
+        return true;
+    }
+
+private:
+    void loop(int id) {
+        uint64_t seen = 0;
+        std::unique_lock<std::mutex> lock(m_);
+        for (;;) {
+            wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+            if (stop_) return;
+            seen = generation_;
+            if (id > workers_) continue;
+            const std::function<void(int)>* job = job_;
+            lock.unlock();
+            (*job)(id);
+            lock.lock();
+            if (--remaining_ == 0) done_.notify_one();
+        }
+    }
+    std::mutex busy_, m_;
+    std::condition_variable wake_, done_;
+    std::vector<std::thread> threads_;
+    const std::function<void(int)>* job_ = nullptr;
+    int workers_ = 0, remaining_ = 0;
+    uint64_t generation_ = 0;
+    bool stop_ = false;
+    const pid_t pid_ = getpid();
+};
+
+WorkerPool& worker_pool() {
+    static WorkerPool pool;
+    return pool;
+}
+
 template <typename RowFn>
 // Runs fn(thread, item) for items 0 .. count-1 (rows or tiles) on `threads` threads.
 void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress) {
@@ -1568,10 +1644,15 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
             if (id == 0 && progress) progress(static_cast<double>(d) / height);
         }
     };
-    std::vector<std::thread> pool;
-    for (int i = 1; i < threads; ++i) pool.emplace_back(worker, i);
-    worker(0);
-    for (auto& t : pool) t.join();
+    const std::function<void(int)> job = worker;
+    if (threads <= 1) {
+        worker(0);
+    } else if (!worker_pool().run(threads, job)) {
+        std::vector<std::thread> pool;
+        for (int i = 1; i < threads; ++i) pool.emplace_back(worker, i);
+        worker(0);
+        for (auto& t : pool) t.join();
+    }
     if (progress) progress(1.0);
 }
 
@@ -1630,7 +1711,10 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
     check_settings(st);
     Frame fr = camera_frame(camera, st.width, st.height);
     std::vector<VolumeSetup> vs = setup_volumes(volumes, st, fr);
-    Image img(st.width, st.height);
+    // Every pixel is written below: the tiles without a volume and the pixels outside the
+    // volumes' rectangles as zero.
+    Image img(st.width, st.height, Image::kUninitialised);
+    if (vs.empty()) std::fill(img.rgba.begin(), img.rgba.end(), 0.0f);
     int threads = thread_count(st.threads);
     std::vector<Tracer> tracers;
     tracers.reserve(threads);
@@ -1675,10 +1759,13 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
             tw * th, threads,
             [&](int id, int t) {
                 const std::vector<int>& cand = tile_volumes[static_cast<size_t>(t)];
-                if (cand.empty()) return;
                 const int tx = t % tw, ty = t / tw;
                 const int x0 = tx * kTile, y0 = ty * kTile;
                 const int x1 = std::min(st.width, x0 + kTile), y1 = std::min(st.height, y0 + kTile);
+                if (cand.empty()) {
+                    for (int y = y0; y < y1; ++y) std::fill(img.pixel(x0, y), img.pixel(x0, y) + 4 * (x1 - x0), 0.0f);
+                    return;
+                }
                 uint64_t n = 0;
                 Tracer& tr = tracers[static_cast<size_t>(id)];
                 // Blocks of bw x bh pixels: one packet each on the packet path, else one ray
@@ -1693,13 +1780,16 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                                     const PixelRect& q = rects[static_cast<size_t>(c)];
                                     inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
                                 }
-                                if (!inside) continue;
+                                float* out = img.pixel(x, y);
+                                if (!inside) {
+                                    out[0] = out[1] = out[2] = out[3] = 0.0f;
+                                    continue;
+                                }
                                 ++n;
                                 double tmax = depth.t_max
                                                   ? depth.t_max[static_cast<size_t>(y) * st.width + x]
                                                   : std::numeric_limits<double>::infinity();
                                 const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
-                                float* out = img.pixel(x, y);
                                 if (!packets) {
                                     tr.trace(nx, ny, tmax, out, cand);
                                     continue;

@@ -351,6 +351,33 @@ TEST(Threads, ResultDoesNotDependOnThreadCount) {
     EXPECT_EQ(a.rgba, b.rgba);
 }
 
+// The renderer writes every pixel of its image without clearing it first: pixels no volume
+// covers must still come out 0, also when the image's memory held something else before (a
+// freed buffer of the same size, filled with NaN, which the allocator hands out again).
+TEST(Image, PixelsOutsideTheVolumesAreZero) {
+    auto g = float_grid(8, 8, 8, 1.0, [](int, int, int) { return 0.5f; });
+    std::vector<RenderVolume> vols{volume(g, constant_tf(0.5, {1, 0, 0}))};
+    RenderSettings st = settings(256, 256, 0.5);
+    const Camera cam = parallel_camera({3.5, 3.5, 3.5}, {0, 0, 1}, {0, 1, 0}, 40.0);
+    for (int round = 0; round < 3; ++round) {
+        {
+            std::vector<float, DefaultInitAllocator<float>> junk(size_t{256} * 256 * 4, NAN);
+        }
+        Image im = render_cpu(vols, cam, st);
+        size_t covered = 0, nonzero_outside = 0;
+        for (int y = 0; y < 256; ++y)
+            for (int x = 0; x < 256; ++x) {
+                const float* p = im.pixel(x, y);
+                const bool in = std::abs(x - 127.5) < 14 && std::abs(y - 127.5) < 14;
+                if (in) covered += p[3] > 0.1f;
+                if (!in && !(p[0] == 0 && p[1] == 0 && p[2] == 0 && p[3] == 0)) ++nonzero_outside;
+            }
+        EXPECT_GT(covered, 300u);
+        EXPECT_EQ(nonzero_outside, 0u) << "round " << round;
+        EXPECT_EQ(count_non_finite(im), 0u);
+    }
+}
+
 TEST(Stiff, OpaqueMediaAndHugeStepsStayDefined) {
     auto g = float_grid(16, 16, 16, 1.0, [](int i, int j, int k) {
         return ((i / 4 + j / 4 + k / 4) % 2) ? 1.0f : 0.0f;  // checkerboard
