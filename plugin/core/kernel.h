@@ -27,6 +27,10 @@ struct Lut {
     int n = 1;
     float scale = 0, bias = 0.5f;  // entry = stored * scale + bias, truncated
     std::vector<float> e;          // n * kStride
+    // The same entries premultiplied for the packets: alpha r, alpha g | alpha b, tau (two
+    // pairs, so that a sample of a volume without a mask costs two gathered pairs, not three).
+    static constexpr int kPmStride = 4;
+    std::vector<float> pm;  // n * kPmStride
     float r(int i) const { return e[i * kStride + 0]; }
     float g(int i) const { return e[i * kStride + 1]; }
     float b(int i) const { return e[i * kStride + 2]; }

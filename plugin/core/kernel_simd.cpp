@@ -239,6 +239,44 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     return true;
 }
 
+// The packets' classifier of a volume without a mask: premultiplied colour pr, pg, pb and
+// optical depth tau from the premultiplied table (two gathered pairs, where classify_at takes
+// three). A partial step of length len has depth tau len / ds and opacity 1 - exp(-that);
+// its colour is the full step's scaled by the ratio of the two opacities (an opaque sample
+// stays opaque). The same sample as classify_at's, premultiplied. False when no lane has one.
+template <ScalarType kType>
+HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
+                            hn::Mask<DF> partial, VF& pr, VF& pg, VF& pb, VF& tau) {
+    const DF df;
+    const DI di;
+    const Lut& L = *v.lut;
+    const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
+    auto valid = active;
+    if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
+    if (hn::AllFalse(df, valid)) return false;
+    VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
+    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
+    const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kPmStride / 2));
+    gather_pair(L.pm.data(), idx, pr, pg);
+    gather_pair(L.pm.data() + 2, idx, pb, tau);
+    const auto part = hn::And(partial, valid);
+    if (!hn::AllFalse(df, part)) {
+        const VF full = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
+        auto opaque = hn::And(hn::Ge(tau, hn::Set(df, kTauMax)), hn::Gt(len, zero));
+        VF t = hn::Min(hn::Set(df, kTauMax), hn::Mul(tau, hn::Mul(len, hn::Set(df, 1.0f / v.ds))));
+        t = hn::IfThenElse(opaque, hn::Set(df, kTauMax), t);
+        const VF al = hn::IfThenElse(opaque, one, hn::Neg(hn::Expm1(df, hn::Neg(t))));
+        const auto some = hn::Gt(full, zero);
+        const VF k = hn::IfThenElse(part, hn::IfThenElseZero(some, hn::Div(al, hn::IfThenElse(some, full, one))), one);
+        pr = hn::Mul(pr, k), pg = hn::Mul(pg, k), pb = hn::Mul(pb, k);
+        tau = hn::IfThenElse(part, t, tau);
+    }
+    tau = hn::IfThenElseZero(valid, tau);
+    pr = hn::IfThenElseZero(valid, pr), pg = hn::IfThenElseZero(valid, pg), pb = hn::IfThenElseZero(valid, pb);
+    return true;
+}
+
 // Classifies samples i .. i + lanes - 1 of a run (positions from the run start, no
 // accumulated drift, clamped into the box; the volume's first and last sample are partial).
 template <ScalarType kType, bool kMask>
@@ -437,6 +475,28 @@ HWY_INLINE void slot_add(OverlapMode mode, hn::Mask<DF> put, VF alpha, VF tau, V
     sr = hn::MulAdd(w, cr, sr);
     sg = hn::MulAdd(w, cg, sg);
     sb = hn::MulAdd(w, cb, sb);
+    sw = hn::Add(sw, w);
+    if (mode != OverlapMode::Sequential) st = hn::Add(st, hn::IfThenElseZero(put, tau));
+}
+
+// slot_add for a premultiplied sample (pr, pg, pb = alpha c), as the packets classify them.
+HWY_INLINE void slot_add_pm(OverlapMode mode, hn::Mask<DF> put, VF alpha, VF tau, VF pr, VF pg, VF pb, VF& sr,
+                            VF& sg, VF& sb, VF& sw, VF& st) {
+    const DF df;
+    const VF zero = hn::Zero(df);
+    // The colour's weight over alpha: w / alpha with w = (1 - sw) alpha, alpha or tau.
+    VF f = mode == OverlapMode::Sequential ? hn::Sub(hn::Set(df, 1.0f), sw)
+           : mode == OverlapMode::Weighted ? hn::Set(df, 1.0f)
+                                            : hn::IfThenElseZero(hn::Gt(alpha, zero),
+                                                                 hn::Div(tau, hn::IfThenElse(hn::Gt(alpha, zero), alpha,
+                                                                                             hn::Set(df, 1.0f))));
+    f = hn::IfThenElseZero(put, f);
+    sr = hn::MulAdd(f, pr, sr);
+    sg = hn::MulAdd(f, pg, sg);
+    sb = hn::MulAdd(f, pb, sb);
+    const VF w = mode == OverlapMode::Sequential ? hn::Mul(f, alpha)
+                 : mode == OverlapMode::Weighted ? hn::IfThenElseZero(put, alpha)
+                                                  : hn::IfThenElseZero(put, tau);
     sw = hn::Add(sw, w);
     if (mode != OverlapMode::Sequential) st = hn::Add(st, hn::IfThenElseZero(put, tau));
 }
@@ -653,6 +713,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         VF qr = zero, qg = zero, qb = zero, qt = zero;
         VF sr = zero, sg = zero, sb = zero, sw = zero, st = zero;
         VI count = hn::Zero(di);
+        // Some live lane has several volumes here: only then the slots are filled.
+        const bool multi = nv > 1 && !hn::AllFalse(df, hn::And(alive, hn::RebindMask(df, hn::Ne(hn::And(vbits, hn::Sub(vbits, ione)), hn::Zero(di)))));
         for (int jj = 0; jj < nv; ++jj) {
             const int j = ord[jj];
             const auto lanes = hn::And(alive, hn::RebindMask(df, hn::TestBit(vbits, hn::Set(di, int32_t(1) << j))));
@@ -668,18 +730,26 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             const auto is_e = hn::RebindMask(df, hn::Eq(vk, ke));
             const VF len = hn::IfThenElse(is_e, hn::LoadU(df, f + 7 * M),
                                           hn::IfThenElse(is_b, hn::LoadU(df, f + 6 * M), hn::Set(df, v.ds)));
-            VF cr, cg, cb, alpha, tau;
+            VF pr, pg, pb, alpha = zero, tau;
             p.taken += hn::CountTrue(df, lanes);
             p.lane_slots += static_cast<uint64_t>(N);
-            if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
-                continue;
-            const auto put = hn::And(lanes, hn::Gt(alpha, zero));
+            if constexpr (kMask) {
+                VF cr, cg, cb;
+                if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
+                    continue;
+                pr = hn::Mul(alpha, cr), pg = hn::Mul(alpha, cg), pb = hn::Mul(alpha, cb);
+                tau = hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
+            } else {
+                if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau)) continue;
+                if (multi) alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
+            }
+            const auto put = hn::And(lanes, hn::Gt(tau, zero));
             count = hn::IfThenElse(hn::RebindMask(di, put), hn::Add(count, ione), count);
-            qr = hn::IfThenElse(put, hn::Mul(alpha, cr), qr);
-            qg = hn::IfThenElse(put, hn::Mul(alpha, cg), qg);
-            qb = hn::IfThenElse(put, hn::Mul(alpha, cb), qb);
+            qr = hn::IfThenElse(put, pr, qr);
+            qg = hn::IfThenElse(put, pg, qg);
+            qb = hn::IfThenElse(put, pb, qb);
             qt = hn::IfThenElse(put, tau, qt);
-            if (nv > 1) slot_add(mode, put, alpha, tau, cr, cg, cb, sr, sg, sb, sw, st);
+            if (multi) slot_add_pm(mode, put, alpha, tau, pr, pg, pb, sr, sg, sb, sw, st);
         }
         const auto several = hn::RebindMask(df, hn::Gt(count, ione));
         if (HWY_UNLIKELY(!hn::AllFalse(df, several))) {

@@ -478,6 +478,7 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
     L.n = std::max(1, n);
     // Padded by one entry of zeros: vector code may read a whole vector of pairs.
     L.e.assign(static_cast<size_t>(L.n + 1) * Lut::kStride, 0.0f);
+    L.pm.assign(static_cast<size_t>(L.n + 1) * Lut::kPmStride, 0.0f);
     for (int i = 0; i < L.n; ++i) {
         double s = L.n == 1 ? lo : lo + (hi - lo) * i / (L.n - 1);
         Rgb c = tf.color_at(s);
@@ -492,6 +493,9 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
         e[3] = static_cast<float>(alpha);
         e[4] = static_cast<float>(a);
         e[5] = static_cast<float>(tau);
+        float* q = &L.pm[static_cast<size_t>(i) * Lut::kPmStride];
+        for (int c = 0; c < 3; ++c) q[c] = e[3] * e[c];
+        q[3] = e[5];
     }
     if (L.n > 1) {
         double k = (L.n - 1) / (hi - lo);
