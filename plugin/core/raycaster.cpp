@@ -1525,21 +1525,29 @@ struct Tracer {
     // bits[i], kb[0] <= kb[1]), and the lane closed with its pixel out.
     void end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out) {
         auto& sv = packet.stretches;
+        // Field by field (a braced temporary was copied through the stack with a stalled
+        // store-to-load forward, 3% of a frame).
+        auto push = [&](int64_t k0, int64_t k1, uint32_t bits) {
+            kernel::PacketStretch& q = sv.emplace_back();
+            q.k0 = k0;
+            q.k1 = k1;
+            q.bits = bits;
+        };
         if (nh == 1 || kb[1] > ke[0]) {
-            sv.push_back({kb[0], ke[0], bits[0]});
+            push(kb[0], ke[0], bits[0]);
             if (nh == 2) {
                 if (bits[1] == bits[0] && kb[1] == ke[0] + 1)
                     sv.back().k1 = ke[1];  // touching pieces of one volume
                 else
-                    sv.push_back({kb[1], ke[1], bits[1]});
+                    push(kb[1], ke[1], bits[1]);
             }
         } else {
             // Overlapping: the first alone, both, then the longer one alone.
-            if (kb[0] < kb[1]) sv.push_back({kb[0], kb[1] - 1, bits[0]});
+            if (kb[0] < kb[1]) push(kb[0], kb[1] - 1, bits[0]);
             const int64_t both_end = std::min(ke[0], ke[1]);
-            sv.push_back({kb[1], both_end, bits[0] | bits[1]});
-            if (ke[0] > both_end) sv.push_back({both_end + 1, ke[0], bits[0]});
-            if (ke[1] > both_end) sv.push_back({both_end + 1, ke[1], bits[1]});
+            push(kb[1], both_end, bits[0] | bits[1]);
+            if (ke[0] > both_end) push(both_end + 1, ke[0], bits[0]);
+            if (ke[1] > both_end) push(both_end + 1, ke[1], bits[1]);
         }
         const int n = packet.lanes;
         lane_out[n] = out;
@@ -1767,7 +1775,13 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                 const int x0 = tx * kTile, y0 = ty * kTile;
                 const int x1 = std::min(st.width, x0 + kTile), y1 = std::min(st.height, y0 + kTile);
                 if (cand.empty()) {
-                    for (int y = y0; y < y1; ++y) std::fill(img.pixel(x0, y), img.pixel(x0, y) + 4 * (x1 - x0), 0.0f);
+                    // A run of empty tiles in this tile row is cleared by its first tile, a
+                    // row of pixels at a time (not 16 at a time).
+                    if (tx > 0 && tile_volumes[static_cast<size_t>(t) - 1].empty()) return;
+                    int tx1 = tx + 1;
+                    while (tx1 < tw && tile_volumes[static_cast<size_t>(ty) * tw + tx1].empty()) ++tx1;
+                    const int xe = std::min(st.width, tx1 * kTile);
+                    for (int y = y0; y < y1; ++y) std::fill(img.pixel(x0, y), img.pixel(x0, y) + 4 * (xe - x0), 0.0f);
                     return;
                 }
                 uint64_t n = 0;
