@@ -51,7 +51,9 @@ constexpr double kTauMax = 1e4;
 struct Table {
     int n = 1;
     float scale = 0, bias = 0.5f;
-    std::vector<float> main, aux;  // 4 floats per entry
+    // 4 floats per entry: main (r, g, b, alpha of ds), aux (a per u, tau of ds, 0, 0) and
+    // depth (r, g, b, tau of ds): a volume without a mask reads only the depth row.
+    std::vector<float> main, aux, depth;
 };
 
 Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
@@ -62,6 +64,7 @@ Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
     t.n = std::max(1, n);
     t.main.resize(static_cast<size_t>(t.n) * 4);
     t.aux.assign(static_cast<size_t>(t.n) * 4, 0.0f);
+    t.depth.resize(static_cast<size_t>(t.n) * 4);
     for (int i = 0; i < t.n; ++i) {
         double s = t.n == 1 ? lo : lo + (hi - lo) * i / (t.n - 1);
         Rgb c = tf.color_at(s);
@@ -75,6 +78,8 @@ Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
         t.main[i * 4 + 3] = static_cast<float>(alpha);
         t.aux[i * 4 + 0] = static_cast<float>(a);
         t.aux[i * 4 + 1] = static_cast<float>(tau);
+        for (int c = 0; c < 3; ++c) t.depth[i * 4 + c] = t.main[i * 4 + c];
+        t.depth[i * 4 + 3] = static_cast<float>(tau);
     }
     if (t.n > 1) {
         double k = (t.n - 1) / (hi - lo);
@@ -154,7 +159,7 @@ struct VolumeParams {
     float index_mat[9];   // its linear part, column-major
     float lo[3], hi[3];
     float lut[4];
-    int rows[2];
+    int rows[3];
     float unit = 1;
     int grid = 0, page = -1;
     bool linear = true;
@@ -202,7 +207,7 @@ struct GlRenderer::Impl {
 
     std::vector<uint64_t> table_keys;
     std::vector<Table> tables;
-    std::vector<std::array<int, 2>> table_rows;
+    std::vector<std::array<int, 3>> table_rows;
     vtkSmartPointer<vtkTextureObject> table_tex;
     int table_width = 1;
 
@@ -431,8 +436,8 @@ void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vol
     table_rows.clear();
     for (const Table& t : tables) {
         int r = (t.n + table_width - 1) / table_width;
-        table_rows.push_back({rows, rows + r});
-        rows += 2 * r;
+        table_rows.push_back({rows, rows + r, rows + 2 * r});
+        rows += 3 * r;
     }
     if (rows > max2d) fail("GL backend: transfer-function tables exceed the texture size");
     std::vector<float> texels(static_cast<size_t>(table_width) * rows * 4, 0.0f);
@@ -442,6 +447,8 @@ void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vol
                   texels.begin() + static_cast<size_t>(table_rows[i][0]) * table_width * 4);
         std::copy(t.aux.begin(), t.aux.end(),
                   texels.begin() + static_cast<size_t>(table_rows[i][1]) * table_width * 4);
+        std::copy(t.depth.begin(), t.depth.end(),
+                  texels.begin() + static_cast<size_t>(table_rows[i][2]) * table_width * 4);
     }
     if (!table_tex) {
         table_tex = vtkSmartPointer<vtkTextureObject>::New();
@@ -726,6 +733,7 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         p.lut[3] = 0;
         p.rows[0] = m.table_rows[i][0];
         p.rows[1] = m.table_rows[i][1];
+        p.rows[2] = m.table_rows[i][2];
         p.unit = static_cast<float>(v.tf.unit_distance);
         p.grid = vp.grid;
         p.linear = vp.linear;
@@ -882,6 +890,7 @@ void GlRenderer::draw(const GlView& view) {
             r[24] = static_cast<float>(p.rows[0]);
             r[25] = static_cast<float>(p.rows[1]);
             r[26] = p.mask ? static_cast<float>(p.page) : -1.0f;
+            r[27] = static_cast<float>(p.rows[2]);
             for (int a = 0; a < 4; ++a) {
                 r[40 + a] = p.pre_table[a];
                 r[44 + a] = p.pre_range[a];
@@ -916,6 +925,7 @@ void GlRenderer::draw(const GlView& view) {
             prog->SetUniform3f(uname("mvrBoxHi", i).c_str(), p.hi);
             prog->SetUniform4f(uname("mvrLut", i).c_str(), p.lut);
             prog->SetUniform2i(uname("mvrLutRows", i).c_str(), p.rows);
+            prog->SetUniformi(uname("mvrLutDepthRow", i).c_str(), p.rows[2]);
             prog->SetUniformf(uname("mvrUnit", i).c_str(), p.unit);
             if (p.pre) {
                 prog->SetUniform4f(uname("mvrPreTable", i).c_str(), p.pre_table);

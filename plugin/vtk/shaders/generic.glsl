@@ -10,7 +10,7 @@
 //   4     box hi (xyz), grid index (w)
 //   5     table mapping: entry = stored * x + y, clamped to [0, z]; w: 1 linear, 0 nearest
 //   6     table rows (x: colour and alpha of ds, y: a per u and tau of ds), mask page
-//         (z, -1: no mask), w unused
+//         (z, -1: no mask), table row of colour and tau of ds (w)
 //   7..9  mask: crop box's first voxel, crop size - 1, offset in its atlas page (xyz)
 //   10..13 (MVR_PREINTEGRATION only) pre-integration: table x0, y0, n, 1 when this volume
 //         is pre-integrated (10); TF range lo, hi, extinction below and above (11); colour
@@ -52,7 +52,7 @@ struct MvrVolume {
     int grid;
     bool linear;
     vec3 lut;
-    ivec2 rows;
+    ivec3 rows;
     int page;
     vec3 mlo, mmax, moff;
 #ifdef MVR_PREINTEGRATION
@@ -79,7 +79,7 @@ MvrVolume mvrLoadVolume(int v)
     P.grid = int(t4.w);
     P.lut = t5.xyz;
     P.linear = t5.w > 0.5;
-    P.rows = ivec2(t6.xy);
+    P.rows = ivec3(t6.xyw);
     P.page = int(t6.z);
     if (P.page >= 0) {
         P.mlo = mvrVolumeTexel(v, 7).xyz;
@@ -192,8 +192,6 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
     }
 #endif
     int idx = int(clamp(val * P.lut.x + P.lut.y, 0.0, P.lut.z));
-    vec4 e = mvrTableFetch(idx, P.rows.x);
-    vec4 aux = mvrTableFetch(idx, P.rows.y);
     float len = mvrDs;
     bool partial = false;
     if (k == kb) {
@@ -205,9 +203,12 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
         partial = true;
     }
 #ifdef MVR_MASKS
+    vec4 e = mvrTableFetch(idx, P.rows.x);
+    vec4 aux = mvrTableFetch(idx, P.rows.y);
     mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, P.unit, alpha, tau);
 #else
-    mvrStepOpticsUnmasked(e.a, aux.y, aux.x, len, partial, alpha, tau);
+    vec4 e = mvrTableFetch(idx, P.rows.z);  // colour and tau of ds (volume.glsl opacity_unmasked)
+    mvrStepOpticsUnmasked(e.a, len, partial, alpha, tau);
 #endif
     c = e.rgb;
     return alpha > 0.0;

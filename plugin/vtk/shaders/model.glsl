@@ -90,24 +90,20 @@ void mvrStepOptics(float alphaDs, float tauDs, float a, float m, float len, bool
     }
 }
 
-// mvrStepOptics for a volume without a mask (m = 1): a partial step of length len has the
-// optical depth of the full step scaled, tau = tauDs len / ds (the same -(len / u) ln(1 - a)),
-// so only alpha = 1 - exp(-tau) is evaluated, not the logarithm. An opaque sample (a >= 1)
-// stays opaque over any length > 0, as in mvrStepOptics.
-void mvrStepOpticsUnmasked(float alphaDs, float tauDs, float a, float len, bool partial,
-                           out float alpha, out float tau)
+// mvrStepOptics for a volume without a mask (m = 1), from the optical depth of a full step
+// alone: a partial step of length len has the full step's depth scaled, tau = tauDs len / ds
+// (the same -(len / u) ln(1 - a), without the logarithm), and alpha = 1 - exp(-tau) (for a
+// full step the table's alpha of ds, to rounding). An opaque sample (depth MVR_TAU_MAX)
+// stays opaque over any length > 0, as in mvrStepOptics. One exponential per sample, where
+// reading alpha from the table cost a second texel (llvmpipe evaluates both sides of the
+// partial-step branch anyway).
+void mvrStepOpticsUnmasked(float tauDs, float len, bool partial, out float alpha, out float tau)
 {
-    alpha = alphaDs;
     tau = tauDs;
     if (partial) {
-        if (a >= 1.0) {
-            alpha = len > 0.0 ? 1.0 : 0.0;
-            tau = len > 0.0 ? MVR_TAU_MAX : 0.0;
-        } else {
-            tau = min(MVR_TAU_MAX, tauDs * (len / mvrDs));
-            alpha = -mvrExpm1(-tau);
-        }
+        tau = tauDs >= MVR_TAU_MAX ? (len > 0.0 ? MVR_TAU_MAX : 0.0) : min(MVR_TAU_MAX, tauDs * (len / mvrDs));
     }
+    alpha = -mvrExpm1(-tau);
 }
 
 // Front-to-back compositing of one sample onto the premultiplied accumulator:

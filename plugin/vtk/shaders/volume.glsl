@@ -19,10 +19,11 @@
 //               the only ones that can hold NaN.
 //   MASK_CALL   m = the interpolated mask fraction, and an early "return false" where it is 0
 //               (section "mask_linear" or "mask_nearest"); empty without a mask.
-//   OPACITY     must set alpha (the opacity of this sample over its segment length len) and
-//               tau (its optical depth, which the ray accumulates) from the table entry e,
-//               the mask m and len: section "opacity", or "opacity_unmasked" for a volume
-//               without a mask (no logarithm for its partial first and last samples).
+//   OPACITY     must set e (the table entry, colour in e.rgb), alpha (the opacity of this
+//               sample over its segment length len) and tau (its optical depth, which the
+//               ray accumulates) from the table index idx, the mask m and len: section
+//               "opacity", or "opacity_unmasked" for a volume without a mask (one texel read
+//               and no logarithm).
 
 //@section grid_decl
 // CT grid {{G}}: {{DESC}}.
@@ -43,6 +44,7 @@ uniform vec3 mvrBoxLo{{V}};         // the box marched in index space (RenderVol
 uniform vec3 mvrBoxHi{{V}};
 uniform vec4 mvrLut{{V}};           // table entry = stored * x + y, clamped to [0, z]
 uniform ivec2 mvrLutRows{{V}};      // first row of (r, g, b, alpha of ds), of (a per u, tau of ds)
+uniform int mvrLutDepthRow{{V}};    // first row of (r, g, b, tau of ds)
 uniform float mvrUnit{{V}};         // the opacity unit distance u
 
 // This ray's samples in the volume: k in [mvrKb, mvrKe], the index position of sample mvrKb,
@@ -125,7 +127,6 @@ bool mvrDirect{{V}}(int k0, int k1)
 float val = {{FETCH}};
 //MVR::NAN_CHECK
 int idx = int(clamp(val * mvrLut{{V}}.x + mvrLut{{V}}.y, 0.0, mvrLut{{V}}.z));
-vec4 e = mvrTableFetch(idx, mvrLutRows{{V}}.x);
 float len = mvrDs;
 bool partial = false;
 if (k == mvrKb{{V}}) {
@@ -204,14 +205,17 @@ if (isnan(val) || val <= MVR_NO_DATA) {
 }
 
 //@section opacity
-// Step opacity and optical depth (model.glsl mvrStepOptics).
+// The table entry e (colour, alpha of ds), step opacity and optical depth (model.glsl
+// mvrStepOptics).
+vec4 e = mvrTableFetch(idx, mvrLutRows{{V}}.x);
 vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
 mvrStepOptics(e.a, aux.y, aux.x, m, len, partial, mvrUnit{{V}}, alpha, tau);
 
 //@section opacity_unmasked
-// Step opacity and optical depth of a volume without a mask (model.glsl).
-vec4 aux = mvrTableFetch(idx, mvrLutRows{{V}}.y);
-mvrStepOpticsUnmasked(e.a, aux.y, aux.x, len, partial, alpha, tau);
+// A volume without a mask reads one texel, e = (colour, tau of ds), and takes the opacity
+// from the depth (model.glsl mvrStepOpticsUnmasked).
+vec4 e = mvrTableFetch(idx, mvrLutDepthRow{{V}});
+mvrStepOpticsUnmasked(e.a, len, partial, alpha, tau);
 
 //@section setup_call
 mvrSetup{{V}}(woff, dir, tmin, tmax);
