@@ -221,24 +221,37 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         };
 
         const size_t first_row = rep.rows.size();
-        if (o.runs("mvr-cpu")) {  // mvr CPU backend
-            BenchRow r = row("mvr-cpu");
-            r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
-            std::vector<double> ms;
-            double samples = 0, needed = 0;
-            for (int f = 0; f < o.frames; ++f) {
+        // mvr's CPU backend. Its frames take milliseconds and VTK's up to seconds, and this
+        // machine's speed drifts over minutes: the CPU frames are timed in three rounds, before
+        // the GL backend, between it and VTK, and after VTK, so that their median spans the
+        // time the other backends were measured in.
+        size_t cpu_row = 0;
+        std::vector<double> cpu_ms;
+        double samples = 0, needed = 0;
+        int cpu_done = 0;
+        auto cpu_frames = [&](int until) {
+            if (!o.runs("mvr-cpu")) return;
+            for (; cpu_done < until; ++cpu_done) {
                 RenderStats s;
-                render_cpu(cs.volumes, frame_camera(base, f), st, &s);
-                ms.push_back(s.seconds * 1e3);
+                render_cpu(cs.volumes, frame_camera(base, cpu_done), st, &s);
+                cpu_ms.push_back(s.seconds * 1e3);
                 samples += s.samples;
                 needed += s.samples_needed;
             }
+            if (cpu_done < o.frames) return;
+            BenchRow& r = rep.rows[cpu_row];
             r.overshoot = needed > 0 ? samples / needed : 1.0;
-            r.median_ms = median(ms);
+            r.median_ms = median(cpu_ms);
             r.fps = 1e3 / r.median_ms;
             r.samples_per_pixel = samples / o.frames / (double(o.width) * o.height);
             r.floor_ms = samples / o.frames / rep.kernel_throughput * 1e3;
+        };
+        if (o.runs("mvr-cpu")) {
+            BenchRow r = row("mvr-cpu");
+            r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
+            cpu_row = rep.rows.size();
             rep.rows.push_back(r);
+            cpu_frames((o.frames + 2) / 3);
         }
         if (o.runs("mvr-gl")) {  // mvr's GL backend: the mapper in a VTK window, like VTK's own
             BenchRow r = row("mvr-gl");
@@ -257,6 +270,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             time_frames(rig, base, o.frames, r);
             rep.rows.push_back(r);
         }
+        cpu_frames((2 * o.frames + 2) / 3);
         if (o.vtk && cf.experiment == "distance") {
             for (int separate = 0; separate < 2; ++separate) {
                 if (!o.runs(separate ? "vtk-separate" : "vtk-multivolume")) continue;
@@ -295,6 +309,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
                 rep.rows.push_back(r);
             }
         }
+        cpu_frames(o.frames);
         for (auto it = rep.rows.begin() + first_row; it != rep.rows.end(); ++it) {
             std::snprintf(buf, sizeof buf,
                           "%-9s %d cubes gap %5.2f K %3d  %-16s %9.2f ms %8.2f fps  spp %7.2f  rmse %.4f max %.3f%s\n",
