@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -56,6 +58,34 @@ TEST(Cli, RenderWritesAPng) {
     EXPECT_EQ(im.height, 48);
     // Not a progress bar in a file: stderr is not a terminal here.
     EXPECT_EQ(r.err.find('['), std::string::npos) << r.err;
+}
+
+// --sample-array (and "sample_array" in a config) sends every CPU ray through the paper's
+// subspace array: the statistics show subspaces and no packets; without it, packets. The
+// pictures agree (PNG, 8 bits).
+TEST(Cli, SampleArrayChoosesThePaperPathWithTheSamePicture) {
+    std::string dir = tu::temp_dir("cli_sample_array");
+    std::string cfg = dir + "/s.json";
+    tu::write_text(cfg, R"({"data": {"cubes": {"count": 2, "size": 24, "gap": -0.5}}, "render": {"size": [64, 64]}})");
+    Result packets = run("render " + cfg + " -o " + dir + "/p.png --stats");
+    ASSERT_EQ(packets.code, 0) << packets.err;
+    EXPECT_NE(packets.out.find("rays in packets"), std::string::npos) << packets.out;
+    Result array = run("render " + cfg + " -o " + dir + "/a.png --stats --sample-array");
+    ASSERT_EQ(array.code, 0) << array.err;
+    EXPECT_EQ(array.out.find("rays in packets"), std::string::npos) << array.out;
+    EXPECT_EQ(array.out.find(" 0 subspaces"), std::string::npos) << array.out;
+    std::string cfg2 = dir + "/s2.json";
+    tu::write_text(cfg2, R"({"data": {"cubes": {"count": 2, "size": 24, "gap": -0.5}}, "render": {"size": [64, 64], "sample_array": true}})");
+    Result from_config = run("render " + cfg2 + " -o " + dir + "/c.png --stats");
+    ASSERT_EQ(from_config.code, 0) << from_config.err;
+    EXPECT_EQ(from_config.out.find("rays in packets"), std::string::npos) << from_config.out;
+    mvr::Image p = mvr::read_png(dir + "/p.png"), a = mvr::read_png(dir + "/a.png");
+    ASSERT_EQ(p.rgba.size(), a.rgba.size());
+    float worst = 0;
+    for (size_t i = 0; i < p.rgba.size(); ++i) worst = std::max(worst, std::abs(p.rgba[i] - a.rgba[i]));
+    EXPECT_LE(worst, 2.5f / 255.0f);
+    Result bad = run("render " + cfg + " -o " + dir + "/b.png --sample-array yes");
+    EXPECT_NE(bad.code, 0);
 }
 
 TEST(Cli, RenderRefusesToOverwriteNonPng) {

@@ -37,14 +37,14 @@ namespace {
 const char* kUsage =
     "usage:\n"
     "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
-    "             [--sample-distance MM] [--subspace K] [--threads N] [--reference]\n"
+    "             [--sample-distance MM] [--subspace K] [--sample-array] [--threads N] [--reference]\n"
     "             [--stats] [--backend cpu|gl|auto]\n"
     "             [--integrator exponential|preintegrated|trapezoid|adaptive] [--tolerance E]\n"
     "  mvr plan [SCENE] [--size WxH]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
-    "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none]\n"
+    "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none] [--sample-array]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
     "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
     "                  the stability suite (stiff and extreme cases) and the convergence orders\n"
@@ -72,7 +72,7 @@ Args parse_args(int argc, char** argv) {
         "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend",
         "--integrator", "--tolerance"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
-                                                   "--no-noise", "--help", "-h"};
+                                                   "--no-noise", "--sample-array", "--help", "-h"};
     Args a;
     if (argc < 2) return a;
     a.command = argv[1];
@@ -114,6 +114,8 @@ void apply_render_options(const Args& a, SceneDesc& d) {
         if (d.render.subspace_length < 1 || d.render.subspace_length > 4096)
             fail("--subspace must be 1..4096");
     }
+    // The CPU backend's rays all through the paper's subspaces and sample array (no packets).
+    if (a.flag("--sample-array")) d.render.sample_array = true;
     if (const auto* t = a.opt("--threads")) d.render.threads = to_int(*t, "--threads");
     if (const auto* i = a.opt("--integrator"))
         if (!parse_integrator(*i, &d.render.integrator))

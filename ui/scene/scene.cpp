@@ -244,6 +244,7 @@ void parse_render(const Value& v, const std::string& file, SceneDesc& s) {
     st.subspace_length = r.integer("subspace_length", st.subspace_length);
     if (st.subspace_length < 1 || st.subspace_length > 4096)
         r.error(v, "\"subspace_length\" must be 1..4096");
+    st.sample_array = r.boolean("sample_array", st.sample_array);
     if (const Value* o = r.get("overlap")) {
         if (!parse_overlap(json::as_string(*o, file, "\"overlap\""), &st.overlap))
             r.error(*o, "unknown overlap mode \"" + o->string +
@@ -743,11 +744,11 @@ std::string RenderPlan::str() const {
     }
     s += "\n";
     std::snprintf(buf, sizeof buf,
-                  "render: %dx%d, sample distance %.4g mm, K %d, overlap %s, termination %.3g, "
+                  "render: %dx%d, sample distance %.4g mm, K %d%s, overlap %s, termination %.3g, "
                   "backend %s\n",
                   settings.width, settings.height, settings.sample_distance,
-                  settings.subspace_length, overlap_name(settings.overlap), settings.termination,
-                  backend.c_str());
+                  settings.subspace_length, settings.sample_array ? " (sample array for every CPU ray)" : "",
+                  overlap_name(settings.overlap), settings.termination, backend.c_str());
     s += buf;
     std::string pre;
     for (const auto& v : volumes)
