@@ -229,3 +229,67 @@ TEST(Paths, PacketsHonourTheDepthLimit) {
     Image full = render_cpu(vols, cubes_camera(), st);
     EXPECT_GT(image_error(p, full).max_abs, 0.05);  // the limit does cut
 }
+
+// The packets' slab tests (box_rays_simd, a vector of rays at a time) give every ray the
+// interval the per-ray slab test gives it: generic rays of a perspective and a parallel
+// camera, rays exactly parallel to faces (inside the slab, on a face, just outside), rays
+// that miss, and depth limits in front of, inside and behind the box.
+TEST(Paths, BoxRaysMatchThePerRaySlabTest) {
+    kernel::VolumeSetup v;
+    const double lo[3] = {-0.5, -0.5, -0.5}, hi[3] = {39.5, 19.5, 9.5};
+    for (int a = 0; a < 3; ++a) v.lo[a] = lo[a], v.hi[a] = hi[a];
+    auto segment = [](int64_t k, double ds, double t0, double t1) {
+        return std::max(0.0, std::min(t1, (k + 0.5) * ds) - std::max(t0, (k - 0.5) * ds));
+    };
+    int checked = 0, hits = 0;
+    for (int camera = 0; camera < 3; ++camera) {
+        kernel::RayBlock b;
+        b.ds = camera == 2 ? 0.37 : 1.0;
+        if (camera == 0) {  // perspective: one origin, directions over the block
+            b.perspective = true;
+            b.rr = 0.3, b.uu = 0.2;
+            v.o0 = {-30, 5, 3}, v.oR = {0, 0, 0}, v.oU = {0, 0, 0};
+            v.dF = {0.9, 0.1, 0.05}, v.dR = {0.1, 0.5, 0.0}, v.dU = {0.0, 0.1, 0.4};
+        } else {  // parallel along x exactly: d_y = d_z = 0, origins across the faces
+            b.perspective = false;
+            v.o0 = {-30, 9.5, 4.5}, v.oR = {0, 10.0, 0}, v.oU = {0, 0, 5.0};
+            v.dF = {1, 0, 0}, v.dR = {0, 0, 0}, v.dU = {0, 0, 0};
+        }
+        b.n = kernel::kMaxPacket;
+        for (int l = 0; l < b.n; ++l) {
+            // nx, ny over [-1.2, 1.2], with the exact face positions of the parallel camera
+            // (o_y = 9.5 + 10 nx: -0.5 and 19.5 at nx = -1 and 1; o_z: -0.5, 9.5 at ny = -1, 1).
+            const double grid[4] = {-1.0, -0.37, 1.0, 1.2};
+            b.nx[l] = grid[l % 4];
+            b.ny[l] = grid[(l / 4 + camera) % 4] * (l % 3 == 0 ? -1 : 1);
+            b.t_max[l] = l % 5 == 0 ? 35.0 : l % 7 == 0 ? 10.0 : INFINITY;
+        }
+        kernel::BoxRays out;
+        kernel::box_rays_simd(v, b, out);
+        for (int l = 0; l < b.n; ++l) {
+            Vec3 o = v.o0 + v.oR * b.nx[l] + v.oU * b.ny[l];
+            Vec3 d = v.dF + v.dR * b.nx[l] + v.dU * b.ny[l];
+            if (b.perspective) d = d / std::sqrt(1.0 + b.nx[l] * b.nx[l] * b.rr + b.ny[l] * b.ny[l] * b.uu);
+            RayInterval iv = intersect_index_space(o, d, lo, hi, b.ds, 0.0, b.t_max[l]);
+            SCOPED_TRACE("camera " + std::to_string(camera) + " lane " + std::to_string(l));
+            ++checked;
+            ASSERT_EQ(out.ke[l] < out.kb[l], iv.empty());
+            if (iv.empty()) continue;
+            ++hits;
+            EXPECT_EQ(static_cast<int64_t>(out.kb[l]), iv.k_begin);
+            EXPECT_EQ(static_cast<int64_t>(out.ke[l]), iv.k_end);
+            EXPECT_NEAR(out.t_in[l], iv.t_in, 1e-9 * (1 + std::abs(iv.t_in)));
+            EXPECT_NEAR(out.t_out[l], iv.t_out, 1e-9 * (1 + std::abs(iv.t_out)));
+            EXPECT_NEAR(out.len_b[l], segment(iv.k_begin, b.ds, iv.t_in, iv.t_out), 1e-9);
+            EXPECT_NEAR(out.len_e[l], segment(iv.k_end, b.ds, iv.t_in, iv.t_out), 1e-9);
+            Vec3 p0 = o + d * (static_cast<double>(iv.k_begin) * b.ds);
+            EXPECT_NEAR(out.p0[0][l], p0.x, 1e-9 * (1 + std::abs(p0.x)));
+            EXPECT_NEAR(out.p0[1][l], p0.y, 1e-9 * (1 + std::abs(p0.y)));
+            EXPECT_NEAR(out.p0[2][l], p0.z, 1e-9 * (1 + std::abs(p0.z)));
+            for (double t : {out.t_in[l], out.t_out[l], out.len_b[l], out.len_e[l]}) EXPECT_TRUE(std::isfinite(t));
+        }
+    }
+    EXPECT_EQ(checked, 3 * kernel::kMaxPacket);
+    EXPECT_GT(hits, 12);              // most rays meet the box ...
+    EXPECT_LT(hits, checked);         // ... and some miss it
+}
