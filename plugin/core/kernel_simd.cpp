@@ -186,18 +186,21 @@ struct RunConsts {
 // sample; `len`: each lane's step length (ds but for partial segments); `partial`: the lanes
 // whose length is not ds. Returns false when no lane has a sample. Shared by the runs of one
 // ray (classify) and the packets of rays (packet_impl).
+// The table entry of each lane's sample at clamped index positions x, y, z, as an index of
+// float pairs into a table of `stride` floats per entry; `valid`: the lanes of `active` with
+// data (not NaN, mask > 0; invalid lanes read entry 0), m: the mask fraction (1 without one).
+// False when no lane is valid. The first half of classify_at and classify_pm.
 template <ScalarType kType, bool kMask>
-HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
-                            hn::Mask<DF> partial, bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha,
-                            VF& tau) {
+HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, int stride, VI& idx,
+                            hn::Mask<DF>& valid, VF& m) {
     const DF df;
     const DI di;
     const Lut& L = *v.lut;
-    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df), vds = hn::Set(df, v.ds);
+    const VF zero = hn::Zero(df);
     VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
-    auto valid = active;
+    valid = active;
     if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
-    VF m = one;
+    m = hn::Set(df, 1.0f);
     if constexpr (kMask) {
         m = mask_at(v, x, y, z);
         valid = hn::And(valid, hn::Gt(m, zero));
@@ -205,7 +208,21 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     if (hn::AllFalse(df, valid)) return false;
     VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
     e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
-    const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kStride / 2));
+    idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, stride / 2));
+    return true;
+}
+
+template <ScalarType kType, bool kMask>
+HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
+                            hn::Mask<DF> partial, bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha,
+                            VF& tau) {
+    const DF df;
+    const Lut& L = *v.lut;
+    const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df), vds = hn::Set(df, v.ds);
+    VI idx;
+    hn::Mask<DF> valid;
+    VF m;
+    if (!table_index<kType, kMask>(v, x, y, z, active, Lut::kStride, idx, valid, m)) return false;
     VF op = zero;
     tau = zero;
     gather_pair(L.e.data(), idx, cr, cg);
@@ -248,16 +265,12 @@ template <ScalarType kType>
 HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
                             hn::Mask<DF> partial, VF& pr, VF& pg, VF& pb, VF& tau) {
     const DF df;
-    const DI di;
     const Lut& L = *v.lut;
     const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
-    VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
-    auto valid = active;
-    if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
-    if (hn::AllFalse(df, valid)) return false;
-    VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
-    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
-    const VI idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, Lut::kPmStride / 2));
+    VI idx;
+    hn::Mask<DF> valid;
+    VF m;
+    if (!table_index<kType, false>(v, x, y, z, active, Lut::kPmStride, idx, valid, m)) return false;
     gather_pair(L.pm.data(), idx, pr, pg);
     gather_pair(L.pm.data() + 2, idx, pb, tau);
     const auto part = hn::And(partial, valid);

@@ -855,8 +855,8 @@ struct Tracer {
 
     // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
     // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
+    // out holds 0 (what a pixel without a ray shows).
     void trace(double nx, double ny, double t_max, float out[4], const std::vector<int>& cand) {
-        out[0] = out[1] = out[2] = out[3] = 0.0f;
         if (collect(nx, ny, t_max, cand)) march(out);
     }
 
@@ -871,30 +871,40 @@ struct Tracer {
             // RayGenerator gives, without a matrix product per pixel).
             Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
             Vec3 d = v.dF + v.dR * nx + v.dU * ny;
-            if (perspective) d = d / worldlen(nx, ny);  // unit length in world space
+            if (block.perspective) d = d / worldlen(nx, ny);  // unit length in world space
             RayInterval iv = slab_interval(o, d, v.lo, v.hi, ds, 0.0, t_max);
             if (iv.empty()) continue;
-            // Built in place (a copy of a stack temporary stalled on store forwarding).
-            Active& a = act.emplace_back();
-            a.v = &v;
-            a.iv = iv;
-            a.b0 = iv.k_begin;
-            a.b1 = iv.k_end;
-            a.p0 = o + d * (static_cast<double>(iv.k_begin) * ds);
-            a.step = d * ds;
-            a.len_b = static_cast<float>(segment_length(iv.k_begin, ds, iv.t_in, iv.t_out));
-            a.len_e = static_cast<float>(segment_length(iv.k_end, ds, iv.t_in, iv.t_out));
-            stats.samples_inside += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
-            if (v.skip) {
-                // The visible pieces replace the whole interval.
-                const Active whole = a;
-                act.pop_back();
-                add_visible_pieces(whole, o, d, ds);
-            }
+            add_piece(v, iv, o, d, segment_length(iv.k_begin, ds, iv.t_in, iv.t_out),
+                      segment_length(iv.k_end, ds, iv.t_in, iv.t_out));
         }
         if (act.empty()) return false;
         ++stats.rays;
         return true;
+    }
+
+    // Volume v's interval iv on the ray o + t d (index space) as a piece in act, or, for a
+    // volume that skips bricks, the pieces through its visible bricks. len_b, len_e: the
+    // partial segment lengths of its first and last sample.
+    void add_piece(const VolumeSetup& v, const RayInterval& iv, const Vec3& o, const Vec3& d, double len_b,
+                   double len_e) {
+        const double ds = st.sample_distance;
+        // Built in place (a copy of a stack temporary stalled on store forwarding).
+        Active& a = act.emplace_back();
+        a.v = &v;
+        a.iv = iv;
+        a.b0 = iv.k_begin;
+        a.b1 = iv.k_end;
+        a.p0 = o + d * (static_cast<double>(iv.k_begin) * ds);
+        a.step = d * ds;
+        a.len_b = static_cast<float>(len_b);
+        a.len_e = static_cast<float>(len_e);
+        stats.samples_inside += static_cast<uint64_t>(iv.k_end - iv.k_begin + 1);
+        if (v.skip) {
+            // The visible pieces replace the whole interval.
+            const Active whole = a;
+            act.pop_back();
+            add_visible_pieces(whole, o, d, ds);
+        }
     }
 
     // Marches the ray through the pieces in act (the per-ray path: smart selector, subspace
@@ -1304,7 +1314,8 @@ struct Tracer {
     // ---- Packets of rays ----------------------------------------------------------------------
     kernel::Packet packet;
     float* lane_out[kernel::kMaxPacket] = {};
-    int64_t packet_lo = 0, packet_hi = 0;  // the packet's sample range (32-bit lane indices)
+    // The packet's sample range (32-bit lane indices); empty while it has no lane.
+    int64_t packet_lo = std::numeric_limits<int64_t>::max(), packet_hi = std::numeric_limits<int64_t>::min();
 
     // Adds the ray whose pieces are in act to the packet as its next lane (its pixel: out):
     // the lane's volumes and its stretches (the pieces' ends sorted; between two ends, the
@@ -1313,20 +1324,14 @@ struct Tracer {
     // than kMaxPacketVolumes volumes.
     std::vector<int64_t> ends;
     bool add_lane(float out[4]) {
-        int64_t lo = packet.lanes ? packet_lo : std::numeric_limits<int64_t>::max();
-        int64_t hi = packet.lanes ? packet_hi : std::numeric_limits<int64_t>::min();
+        int64_t lo = packet_lo, hi = packet_hi;
         size_t nvols = packet.vols.size();
         for (const auto& a : act) {
             lo = std::min(lo, a.iv.k_begin);
             hi = std::max(hi, a.iv.k_end);
-            bool known = false;
-            for (size_t j = 0; j < packet.vols.size() && !known; ++j) known = packet.vols[j] == a.v;
-            if (!known) ++nvols;  // (an upper bound: pieces of one new volume count once each)
+            if (packet_volume(a.v) < 0) ++nvols;  // (an upper bound: pieces of one new volume count once each)
         }
-        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes) || act.size() > 64)
-            return false;
-        packet_lo = lo;
-        packet_hi = hi;
+        if (act.size() > 64 || !fits(lo, hi, nvols)) return false;
         const int l = packet.lanes;
         if (act.size() <= 2) {
             // One or two pieces (most rays): their stretches without the general sweep.
@@ -1374,9 +1379,7 @@ struct Tracer {
     // The packet's index of piece a's volume (added when new), and the volume's ray on lane l
     // (once: pieces of one volume share its ray).
     int add_lane_volume(const Active& a, int l) {
-        int vol = -1;
-        for (size_t j = 0; j < packet.vols.size() && vol < 0; ++j)
-            if (packet.vols[j] == a.v) vol = static_cast<int>(j);
+        int vol = packet_volume(a.v);
         if (vol < 0) {
             vol = static_cast<int>(packet.vols.size());
             packet.vols.push_back(a.v);
@@ -1392,6 +1395,23 @@ struct Tracer {
         for (int c = 0; c < 3; ++c) q.p[c] = a.p0[c], q.step[c] = a.step[c];
         packet.on.push_back(q);
         return vol;
+    }
+
+    // Index of volume v in the packet, or -1.
+    int packet_volume(const VolumeSetup* v) const {
+        for (size_t j = 0; j < packet.vols.size(); ++j)
+            if (packet.vols[j] == v) return static_cast<int>(j);
+        return -1;
+    }
+
+    // Whether the packet can take a lane with its samples in [lo, hi] (the packet's range
+    // included) and nvols volumes in all: 32-bit lane indices, a 32-bit set of volumes. When
+    // it can, the packet's range becomes [lo, hi].
+    bool fits(int64_t lo, int64_t hi, size_t nvols) {
+        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        packet_lo = lo;
+        packet_hi = hi;
+        return true;
     }
 
     // Traces the packet's lanes and writes their pixels and statistics.
@@ -1420,6 +1440,8 @@ struct Tracer {
             write_pixel(packet.acc[l], packet.opacity[l], lane_out[l]);
         }
         packet.clear();
+        packet_lo = std::numeric_limits<int64_t>::max();
+        packet_hi = std::numeric_limits<int64_t>::min();
     }
 
     // The packet path's block of pixels: their rays (block.n of them, pixels block_out) are
@@ -1431,7 +1453,6 @@ struct Tracer {
     std::vector<kernel::BoxRays> boxes;
     void trace_block(const std::vector<int>& cand) {
         if (block.n == 0) return;
-        block.ds = st.sample_distance;
         if (boxes.size() < cand.size()) boxes.resize(cand.size());
         for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd(vs[static_cast<size_t>(cand[c])], block, boxes[c]);
         for (int l = 0; l < block.n; ++l) {
@@ -1440,24 +1461,13 @@ struct Tracer {
             for (size_t c = 0; c < cand.size(); ++c) {
                 const kernel::BoxRays& B = boxes[c];
                 if (B.ke[l] < B.kb[l]) continue;
-                const VolumeSetup& v = vs[static_cast<size_t>(cand[c])];
-                Active& a = act.emplace_back();
-                a.v = &v;
-                a.iv.t_in = B.t_in[l];
-                a.iv.t_out = B.t_out[l];
-                a.iv.k_begin = a.b0 = static_cast<int64_t>(B.kb[l]);
-                a.iv.k_end = a.b1 = static_cast<int64_t>(B.ke[l]);
-                a.p0 = {B.p0[0][l], B.p0[1][l], B.p0[2][l]};
-                a.step = Vec3{B.d[0][l], B.d[1][l], B.d[2][l]} * block.ds;
-                a.len_b = static_cast<float>(B.len_b[l]);
-                a.len_e = static_cast<float>(B.len_e[l]);
-                stats.samples_inside += static_cast<uint64_t>(a.b1 - a.b0 + 1);
-                if (v.skip) {
-                    const Active whole = a;
-                    act.pop_back();
-                    add_visible_pieces(whole, {B.o[0][l], B.o[1][l], B.o[2][l]}, {B.d[0][l], B.d[1][l], B.d[2][l]},
-                                       block.ds);
-                }
+                RayInterval iv;
+                iv.t_in = B.t_in[l];
+                iv.t_out = B.t_out[l];
+                iv.k_begin = static_cast<int64_t>(B.kb[l]);
+                iv.k_end = static_cast<int64_t>(B.ke[l]);
+                add_piece(vs[static_cast<size_t>(cand[c])], iv, {B.o[0][l], B.o[1][l], B.o[2][l]},
+                          {B.d[0][l], B.d[1][l], B.d[2][l]}, B.len_b[l], B.len_e[l]);
             }
             if (act.empty()) continue;
             ++stats.rays;
@@ -1483,8 +1493,7 @@ struct Tracer {
         if (nh == 2 && boxes[static_cast<size_t>(hit[1])].kb[l] < boxes[static_cast<size_t>(hit[0])].kb[l])
             std::swap(hit[0], hit[1]);
         int64_t kb[2], ke[2];
-        int64_t lo = packet.lanes ? packet_lo : std::numeric_limits<int64_t>::max();
-        int64_t hi = packet.lanes ? packet_hi : std::numeric_limits<int64_t>::min();
+        int64_t lo = packet_lo, hi = packet_hi;
         int vol[2];
         size_t nvols = packet.vols.size();
         for (int i = 0; i < nh; ++i) {
@@ -1493,15 +1502,10 @@ struct Tracer {
             ke[i] = static_cast<int64_t>(B.ke[l]);
             lo = std::min(lo, kb[i]);
             hi = std::max(hi, ke[i]);
-            const VolumeSetup* v = &vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])];
-            vol[i] = -1;
-            for (size_t j = 0; j < packet.vols.size() && vol[i] < 0; ++j)
-                if (packet.vols[j] == v) vol[i] = static_cast<int>(j);
+            vol[i] = packet_volume(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
             if (vol[i] < 0) vol[i] = static_cast<int>(nvols++);
         }
-        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
-        packet_lo = lo;
-        packet_hi = hi;
+        if (!fits(lo, hi, nvols)) return false;
         for (int i = 0; i < nh; ++i) {
             const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
             if (vol[i] == static_cast<int>(packet.vols.size()))
@@ -1557,9 +1561,9 @@ struct Tracer {
     }
 
     // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
-    double worldlen(double nx, double ny) const { return std::sqrt(1.0 + nx * nx * rr + ny * ny * uu); }
-    double rr = 0, uu = 0;
-    bool perspective = true;
+    double worldlen(double nx, double ny) const {
+        return std::sqrt(1.0 + nx * nx * block.rr + ny * ny * block.uu);
+    }
 
 };
 
@@ -1714,8 +1718,6 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
 
 }  // namespace
 
-constexpr int kTileSize = 16;
-
 Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                  const RenderSettings& st, RenderStats* stats, DepthLimit depth,
                  const RenderProgress& progress) {
@@ -1732,12 +1734,12 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
     tracers.reserve(threads);
     for (int i = 0; i < threads; ++i) {
         tracers.emplace_back(vs, st);
-        tracers.back().rr = dot(fr.right, fr.right);
-        tracers.back().uu = dot(fr.up, fr.up);
-        tracers.back().perspective = !fr.parallel;
-        tracers.back().block.perspective = !fr.parallel;
-        tracers.back().block.rr = tracers.back().rr;
-        tracers.back().block.uu = tracers.back().uu;
+        // The camera's rays, for both paths (worldlen, box_rays_simd).
+        kernel::RayBlock& b = tracers.back().block;
+        b.rr = dot(fr.right, fr.right);
+        b.uu = dot(fr.up, fr.up);
+        b.perspective = !fr.parallel;
+        b.ds = st.sample_distance;
     }
     // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
@@ -1751,8 +1753,8 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
                   (v.mask != nullptr) == (vs[0].mask != nullptr);
     const int lanes = packets ? kernel::packet_lanes() : 1;
-    const int bw = packets ? 4 : kTileSize, bh = packets ? lanes / 4 : 1;
-    constexpr int kTile = kTileSize;
+    constexpr int kTile = 16;
+    const int bw = packets ? 4 : kTile, bh = packets ? lanes / 4 : 1;
     const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
     std::vector<PixelRect> rects;
     for (const auto& v : volumes)
@@ -1798,11 +1800,10 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                                     const PixelRect& q = rects[static_cast<size_t>(c)];
                                     inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
                                 }
+                                // Every pixel is written: 0 unless a ray draws it.
                                 float* out = img.pixel(x, y);
-                                if (!inside) {
-                                    out[0] = out[1] = out[2] = out[3] = 0.0f;
-                                    continue;
-                                }
+                                out[0] = out[1] = out[2] = out[3] = 0.0f;
+                                if (!inside) continue;
                                 ++n;
                                 double tmax = depth.t_max
                                                   ? depth.t_max[static_cast<size_t>(y) * st.width + x]
@@ -1812,7 +1813,6 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                                     tr.trace(nx, ny, tmax, out, cand);
                                     continue;
                                 }
-                                out[0] = out[1] = out[2] = out[3] = 0.0f;
                                 kernel::RayBlock& b = tr.block;
                                 b.nx[b.n] = nx;
                                 b.ny[b.n] = ny;

@@ -84,6 +84,7 @@ TEST(Cli, SampleArrayChoosesThePaperPathWithTheSamePicture) {
     float worst = 0;
     for (size_t i = 0; i < p.rgba.size(); ++i) worst = std::max(worst, std::abs(p.rgba[i] - a.rgba[i]));
     EXPECT_LE(worst, 2.5f / 255.0f);
+    // A flag, not an option: it takes no value, so "yes" is a second scene and an error.
     Result bad = run("render " + cfg + " -o " + dir + "/b.png --sample-array yes");
     EXPECT_NE(bad.code, 0);
 }
