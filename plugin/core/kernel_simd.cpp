@@ -690,7 +690,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             n[0] = static_cast<int32_t>(q.kb - base);
             n[M] = static_cast<int32_t>(q.ke - base);
         }
-    HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {}, flags[M];
+    HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {};
     int at[M] = {};
     auto enter = [&](int l, const PacketStretch& q) {
         k[l] = static_cast<int32_t>(q.k0 - base);
@@ -717,10 +717,12 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     // rounding of 1e5 faint steps stays that of 1e5 / 16 sums (as on the per-ray path).
     VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
     VF part_r = zero, part_g = zero, part_b = zero;
+    // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
+    VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
+    VI kstop = hn::Zero(di), vterm = hn::Zero(di);
     for (int step = 1;; ++step) {
-        const auto alive = hn::RebindMask(df, hn::Ne(hn::Load(di, live), hn::Zero(di)));
+        const auto alive = hn::RebindMask(df, hn::Ne(vlive, hn::Zero(di)));
         if (hn::AllFalse(df, alive)) break;
-        const VI vk = hn::Load(di, k), vbits = hn::Load(di, bits);
         // One volume per lane: its premultiplied colour and depth (q*); where several meet,
         // the slot of the sample array (s*), as in the per-ray path's run_impl.
         VF qr = zero, qg = zero, qb = zero, qt = zero;
@@ -788,32 +790,43 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         const VF t = hn::Add(ts, y);
         tc = hn::Sub(hn::Sub(t, ts), y);
         ts = t;
-        const auto term = hn::And(alive, hn::Ge(ts, stop));
-        if (HWY_UNLIKELY(!hn::AllFalse(df, term))) {
-            hn::Store(hn::VecFromMask(di, hn::RebindMask(di, term)), di, flags);
-            for (int l = 0; l < N; ++l)
-                if (flags[l]) {
-                    p.terminated[l] = true;
-                    p.k_stop[l] = k[l] + base;
-                    live[l] = 0;
-                }
+        const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
+        if (HWY_UNLIKELY(!hn::AllFalse(di, term))) {
+            kstop = hn::IfThenElse(term, vk, kstop);
+            vterm = hn::Or(vterm, hn::VecFromMask(di, term));
+            vlive = hn::IfThenZeroElse(term, vlive);
         }
-        const VI next = hn::Add(vk, ione);
-        hn::Store(next, di, k);
-        const auto ended = hn::And(hn::Ne(hn::Load(di, live), hn::Zero(di)), hn::Gt(next, hn::Load(di, hi)));
+        vk = hn::Add(vk, ione);
+        const auto ended = hn::And(hn::Ne(vlive, hn::Zero(di)), hn::Gt(vk, vhi));
         if (HWY_UNLIKELY(!hn::AllFalse(di, ended))) {
-            // Lanes past their stretch: on to the next one (jumping a gap), or done.
-            hn::Store(hn::VecFromMask(di, ended), di, flags);
-            for (int l = 0; l < N; ++l) {
-                if (!flags[l]) continue;
-                if (++at[l] < p.first[l + 1]) {
-                    const int32_t from = k[l];
-                    enter(l, p.stretches[static_cast<size_t>(at[l])]);
-                    p.jumped += static_cast<uint64_t>(k[l] - from);
-                } else
-                    live[l] = 0;
-            }
+            // Lanes past their stretch: on to the next one (jumping a gap), or done; only the
+            // lanes that ended are visited.
+            uint8_t mb[8] = {};
+            hn::StoreMaskBits(di, ended, mb);
+            hn::Store(vk, di, k);
+            hn::Store(vlive, di, live);
+            for (int byte = 0; byte < (N + 7) / 8; ++byte)
+                for (unsigned m = mb[byte]; m; m &= m - 1) {
+                    const int l = byte * 8 + __builtin_ctz(m);
+                    if (++at[l] < p.first[l + 1]) {
+                        const int32_t from = k[l];
+                        enter(l, p.stretches[static_cast<size_t>(at[l])]);
+                        p.jumped += static_cast<uint64_t>(k[l] - from);
+                    } else
+                        live[l] = 0;
+                }
+            vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits), vlive = hn::Load(di, live);
         }
+    }
+    {
+        HWY_ALIGN int32_t ks[M] = {}, tm[M] = {};
+        hn::Store(kstop, di, ks);
+        hn::Store(vterm, di, tm);
+        for (int l = 0; l < p.lanes; ++l)
+            if (tm[l]) {
+                p.terminated[l] = true;
+                p.k_stop[l] = ks[l] + base;
+            }
     }
     HWY_ALIGN float r[M] = {}, g[M] = {}, b[M] = {}, sum[M] = {}, comp[M] = {};
     hn::StoreU(hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(ts, tc)))), df, p.opacity);
