@@ -657,7 +657,9 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
 // first and last sample, their partial lengths). The optical depth in front of each lane is
 // summed in float with Kahan compensation, so long rays of faint samples stay accurate
 // without double lanes.
-template <ScalarType kType, bool kMask>
+// kOne: the packet has one volume (most packets), so every live lane is on it and no lane
+// has co-located samples: the step needs no per-volume masks, counts or slots.
+template <ScalarType kType, bool kMask, bool kOne>
 HWY_NOINLINE void packet_impl(Packet& p) {
     const DF df;
     const DI di;
@@ -729,11 +731,12 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         VF sr = zero, sg = zero, sb = zero, sw = zero, st = zero;
         VI count = hn::Zero(di);
         // Some live lane has several volumes here: only then the slots are filled.
-        const bool multi = nv > 1 && !hn::AllFalse(df, hn::And(alive, hn::RebindMask(df, hn::Ne(hn::And(vbits, hn::Sub(vbits, ione)), hn::Zero(di)))));
-        for (int jj = 0; jj < nv; ++jj) {
-            const int j = ord[jj];
-            const auto lanes = hn::And(alive, hn::RebindMask(df, hn::TestBit(vbits, hn::Set(di, int32_t(1) << j))));
-            if (hn::AllFalse(df, lanes)) continue;
+        const bool multi = !kOne && nv > 1 && !hn::AllFalse(df, hn::And(alive, hn::RebindMask(df, hn::Ne(hn::And(vbits, hn::Sub(vbits, ione)), hn::Zero(di)))));
+        for (int jj = 0; jj < (kOne ? 1 : nv); ++jj) {
+            const int j = kOne ? 0 : ord[jj];
+            const auto lanes =
+                kOne ? alive : hn::And(alive, hn::RebindMask(df, hn::TestBit(vbits, hn::Set(di, int32_t(1) << j))));
+            if (!kOne && hn::AllFalse(df, lanes)) continue;
             const VolumeSetup& v = *p.vols[static_cast<size_t>(j)];
             const float* f = F + static_cast<size_t>(j) * 8 * M;
             const int32_t* n = I + static_cast<size_t>(j) * 2 * M;
@@ -758,6 +761,10 @@ HWY_NOINLINE void packet_impl(Packet& p) {
                 if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau)) continue;
                 if (multi) alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
             }
+            if constexpr (kOne) {  // the classifiers give 0 on lanes without a sample
+                qr = pr, qg = pg, qb = pb, qt = tau;
+                continue;
+            }
             const auto put = hn::And(lanes, hn::Gt(tau, zero));
             count = hn::IfThenElse(hn::RebindMask(di, put), hn::Add(count, ione), count);
             qr = hn::IfThenElse(put, pr, qr);
@@ -767,7 +774,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             if (multi) slot_add_pm(mode, put, alpha, tau, pr, pg, pb, sr, sg, sb, sw, st);
         }
         const auto several = hn::RebindMask(df, hn::Gt(count, ione));
-        if (HWY_UNLIKELY(!hn::AllFalse(df, several))) {
+        if (!kOne && HWY_UNLIKELY(!hn::AllFalse(df, several))) {
             // Co-located samples of several volumes, combined as Composite does a slot.
             VF tau, pr, pg, pb;
             slot_optics(mode, sr, sg, sb, sw, st, tau, pr, pg, pb);
@@ -903,18 +910,26 @@ HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const RayBlock& b, BoxRays& 
     }
 }
 
+template <ScalarType kType, bool kMask>
+void trace_packet_t(Packet& p) {
+    if (p.vols.size() == 1)
+        packet_impl<kType, kMask, true>(p);
+    else
+        packet_impl<kType, kMask, false>(p);
+}
+
 void TracePacket(Packet& p) {
     if (p.lanes == 0 || p.vols.empty()) return;
     const bool mask = p.vols[0]->mask != nullptr;
     switch (p.vols[0]->type) {
         case ScalarType::Int16:
-            return mask ? packet_impl<ScalarType::Int16, true>(p) : packet_impl<ScalarType::Int16, false>(p);
+            return mask ? trace_packet_t<ScalarType::Int16, true>(p) : trace_packet_t<ScalarType::Int16, false>(p);
         case ScalarType::UInt16:
-            return mask ? packet_impl<ScalarType::UInt16, true>(p) : packet_impl<ScalarType::UInt16, false>(p);
+            return mask ? trace_packet_t<ScalarType::UInt16, true>(p) : trace_packet_t<ScalarType::UInt16, false>(p);
         case ScalarType::UInt8:
-            return mask ? packet_impl<ScalarType::UInt8, true>(p) : packet_impl<ScalarType::UInt8, false>(p);
+            return mask ? trace_packet_t<ScalarType::UInt8, true>(p) : trace_packet_t<ScalarType::UInt8, false>(p);
         case ScalarType::Float32:
-            return mask ? packet_impl<ScalarType::Float32, true>(p) : packet_impl<ScalarType::Float32, false>(p);
+            return mask ? trace_packet_t<ScalarType::Float32, true>(p) : trace_packet_t<ScalarType::Float32, false>(p);
         default:
             return;  // not reached: packets hold vector-path volumes only
     }

@@ -1788,39 +1788,50 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                 }
                 uint64_t n = 0;
                 Tracer& tr = tracers[static_cast<size_t>(id)];
+                // The tile's normalised pixel coordinates, and its pixels inside some candidate's
+                // rectangle (bit x - x0 of row y - y0).
+                double nxs[kTile], nys[kTile];
+                uint32_t in_row[kTile];
+                for (int x = x0; x < x1; ++x) nxs[x - x0] = 2.0 * (x + 0.5) / st.width - 1.0;
+                for (int y = y0; y < y1; ++y) {
+                    nys[y - y0] = 1.0 - 2.0 * (y + 0.5) / st.height;
+                    uint32_t m = 0;
+                    for (int c : cand) {
+                        const PixelRect& q = rects[static_cast<size_t>(c)];
+                        const int a = std::max(q.x0, x0) - x0, e = std::min(q.x1, x1 - 1) - x0;
+                        if (y >= q.y0 && y <= q.y1 && a <= e) m |= ((2u << e) - 1) & ~((1u << a) - 1);
+                    }
+                    in_row[y - y0] = m;
+                }
                 // Blocks of bw x bh pixels: one packet each on the packet path, else one ray
                 // at a time.
                 for (int by = y0; by < y1; by += bh)
                     for (int bx = x0; bx < x1; bx += bw) {
-                        for (int y = by; y < std::min(y1, by + bh); ++y) {
-                            const double ny = 1.0 - 2.0 * (y + 0.5) / st.height;
+                        int nb = 0;
+                        kernel::RayBlock& b = tr.block;
+                        for (int y = by; y < std::min(y1, by + bh); ++y)
                             for (int x = bx; x < std::min(x1, bx + bw); ++x) {
-                                bool inside = false;
-                                for (int c : cand) {
-                                    const PixelRect& q = rects[static_cast<size_t>(c)];
-                                    inside |= x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1;
-                                }
                                 // Every pixel is written: 0 unless a ray draws it.
                                 float* out = img.pixel(x, y);
                                 out[0] = out[1] = out[2] = out[3] = 0.0f;
-                                if (!inside) continue;
+                                if (!((in_row[y - y0] >> (x - x0)) & 1u)) continue;
                                 ++n;
-                                double tmax = depth.t_max
-                                                  ? depth.t_max[static_cast<size_t>(y) * st.width + x]
-                                                  : std::numeric_limits<double>::infinity();
-                                const double nx = 2.0 * (x + 0.5) / st.width - 1.0;
+                                const double tmax = depth.t_max
+                                                        ? depth.t_max[static_cast<size_t>(y) * st.width + x]
+                                                        : std::numeric_limits<double>::infinity();
                                 if (!packets) {
-                                    tr.trace(nx, ny, tmax, out, cand);
+                                    tr.trace(nxs[x - x0], nys[y - y0], tmax, out, cand);
                                     continue;
                                 }
-                                kernel::RayBlock& b = tr.block;
-                                b.nx[b.n] = nx;
-                                b.ny[b.n] = ny;
-                                b.t_max[b.n] = tmax;
-                                tr.block_out[b.n++] = out;
+                                b.nx[nb] = nxs[x - x0];
+                                b.ny[nb] = nys[y - y0];
+                                b.t_max[nb] = tmax;
+                                tr.block_out[nb++] = out;
                             }
+                        if (packets) {
+                            b.n = nb;
+                            tr.trace_block(cand);
                         }
-                        if (packets) tr.trace_block(cand);
                     }
                 traced += n;
             },
