@@ -187,6 +187,7 @@ struct Packet {
 // The rays of a packet's pixels, for the slab tests of box_rays_simd.
 struct RayBlock {
     int n = 0;  // rays (lanes); the arrays are read in whole vectors up to kMaxPacket
+    int n_max = kMaxPacket;  // lanes of a packet (the vector's)
     double nx[kMaxPacket] = {}, ny[kMaxPacket] = {};  // normalised pixel coordinates
     double t_max[kMaxPacket] = {};                    // depth limit per ray
     bool perspective = true;

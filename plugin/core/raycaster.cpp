@@ -1447,7 +1447,8 @@ struct Tracer {
     // The packet path's block of pixels: their rays (block.n of them, pixels block_out) are
     // tested against each candidate volume's box a vector of rays at a time, then each ray
     // with a volume on it becomes a lane of the packet (or, when it does not fit one, is
-    // marched on its own), and the packet is traced.
+    // marched on its own). A full packet is traced; the caller traces the last one of a tile
+    // (finish_packet).
     kernel::RayBlock block;
     float* block_out[kernel::kMaxPacket] = {};
     std::vector<kernel::BoxRays> boxes;
@@ -1456,6 +1457,7 @@ struct Tracer {
         if (boxes.size() < cand.size()) boxes.resize(cand.size());
         for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd(vs[static_cast<size_t>(cand[c])], block, boxes[c]);
         for (int l = 0; l < block.n; ++l) {
+            if (packet.lanes == block.n_max) finish_packet();
             if (simple_lane(cand, l)) continue;
             act.clear();
             for (size_t c = 0; c < cand.size(); ++c) {
@@ -1474,7 +1476,6 @@ struct Tracer {
             if (!add_lane(block_out[l])) march(block_out[l]);
         }
         block.n = 0;
-        finish_packet();
     }
 
     // Lane l of the block straight from the box tests when its ray meets one or two volumes,
@@ -1740,6 +1741,7 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         b.uu = dot(fr.up, fr.up);
         b.perspective = !fr.parallel;
         b.ds = st.sample_distance;
+        b.n_max = std::max(1, kernel::packet_lanes());
     }
     // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
@@ -1833,6 +1835,9 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                             tr.trace_block(cand);
                         }
                     }
+                // The blocks' rays fill packets in turn (not one packet per block, which at the
+                // volumes' silhouettes would leave lanes empty); the last one is traced here.
+                if (packets) tr.finish_packet();
                 traced += n;
             },
             progress);
