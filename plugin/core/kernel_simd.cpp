@@ -126,13 +126,50 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
 }
 
+// The voxel nearest to each lane's position (the scalar path's nearest(): floor(q + 1/2),
+// clamped into the grid): one gathered element per sample where trilinear() takes four pairs.
+template <ScalarType kType>
+HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz, VF x, VF y,
+                         VF z) {
+    const DF df;
+    const DI di;
+    auto index = [&](VF q, int n) {
+        return hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(hn::Add(q, hn::Set(df, 0.5f)))), hn::Zero(di)),
+                       hn::Set(di, n - 1));
+    };
+    const VI off = hn::Add(hn::Add(hn::Mul(index(z, dims[2]), hn::Set(di, static_cast<int32_t>(sz))),
+                                   hn::Mul(index(y, dims[1]), hn::Set(di, static_cast<int32_t>(sy)))),
+                           index(x, dims[0]));
+    VF lo, hi;
+    if constexpr (kType == ScalarType::Float32) {
+        return hn::GatherIndex(df, reinterpret_cast<const float*>(base), off);
+    } else if constexpr (kType == ScalarType::UInt8) {
+        fetch_pair<kType>(base, total, off, lo, hi);  // reads the last voxels from earlier
+        return lo;
+    } else {
+        // The pair read at the grid's last voxel would pass the end: that voxel is read as the
+        // upper half of the pair before it.
+        const VI back = hn::Max(hn::Zero(di), hn::Sub(off, hn::Set(di, static_cast<int32_t>(total / 2) - 2)));
+        fetch_pair<kType>(base, total, hn::Sub(off, back), lo, hi);
+        return hn::IfThenElse(hn::RebindMask(df, hn::Gt(back, hn::Zero(di))), hi, lo);
+    }
+}
+
+// A volume's sample by its interpolation.
+template <ScalarType kType>
+HWY_INLINE VF voxel_at(bool linear, const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz,
+                       VF x, VF y, VF z) {
+    return linear ? trilinear<kType>(base, total, dims, sy, sz, x, y, z)
+                  : nearest_at<kType>(base, total, dims, sy, sz, x, y, z);
+}
+
 // The interpolated mask fraction (0..1) at clamped index positions x, y, z.
 HWY_INLINE VF mask_at(const VolumeSetup& v, VF x, VF y, VF z) {
     const DF df;
-    return hn::Mul(trilinear<ScalarType::UInt8>(v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
-                                                hn::Sub(x, hn::Set(df, v.mlo[0])),
-                                                hn::Sub(y, hn::Set(df, v.mlo[1])),
-                                                hn::Sub(z, hn::Set(df, v.mlo[2]))),
+    return hn::Mul(voxel_at<ScalarType::UInt8>(v.linear, v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+                                               hn::Sub(x, hn::Set(df, v.mlo[0])),
+                                               hn::Sub(y, hn::Set(df, v.mlo[1])),
+                                               hn::Sub(z, hn::Set(df, v.mlo[2]))),
                    hn::Set(df, 1.0f / 255.0f));
 }
 
@@ -197,7 +234,7 @@ HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     const DI di;
     const Lut& L = *v.lut;
     const VF zero = hn::Zero(df);
-    VF val = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
+    VF val = voxel_at<kType>(v.linear, v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
     valid = active;
     if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
     m = hn::Set(df, 1.0f);

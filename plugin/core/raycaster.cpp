@@ -811,7 +811,9 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
                        g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
         brick_visibility(v, tf_key, s);
-        s.simd = s.linear && type_ok && s.total_bytes < (size_t{1} << 30) &&
+        // Nearest interpolation on the vector path too, but for pre-integration (its vector
+        // classification interpolates).
+        s.simd = (s.linear || s.seg == 0) && type_ok && s.total_bytes < (size_t{1} << 30) &&
                  (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
                  (!s.mask || s.mask_bytes >= 4) &&
                  (s.seg == 0 || (s.seg == 2 && s.pre->n >= 2 && s.pre->prefix_cells > 0));

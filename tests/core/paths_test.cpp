@@ -293,3 +293,49 @@ TEST(Paths, BoxRaysMatchThePerRaySlabTest) {
     EXPECT_GT(hits, 12);              // most rays meet the box ...
     EXPECT_LT(hits, checked);         // ... and some miss it
 }
+
+TEST(Paths, NearestRunsOnTheVectorPathWithTheScalarPathsPicture) {
+    // Nearest interpolation (one gathered voxel per sample) runs on the vector path, in packets
+    // and per ray, and gives the scalar path's picture (the same rounding to the nearest
+    // voxel): 8-bit and float cubes (NaN holes), and the phantom (masked 16-bit volumes).
+    Restore restore;
+    Scene ph = phantom_scene(64);
+    RenderSettings cst;
+    cst.width = cst.height = 64;
+    cst.sample_distance = 0.5;
+    struct Case {
+        std::string name;
+        std::vector<RenderVolume> volumes;
+        Camera camera;
+        RenderSettings settings;
+    };
+    std::vector<Case> cases = {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
+                               {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
+                               {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+    for (Case& c : cases) {
+        std::vector<RenderVolume> linear_volumes = c.volumes;
+        for (auto& v : c.volumes) v.interpolation = Interpolation::Nearest;
+        for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Extinction}) {
+            const std::string what = c.name + ", " + overlap_name(m);
+            RenderSettings st = c.settings;
+            st.overlap = m;
+            kernel::set_simd_enabled(true);
+            const Image linear = render_cpu(linear_volumes, c.camera, st);
+            st.sample_array = false;
+            RenderStats ps, rs, ss;
+            const Image p = render_cpu(c.volumes, c.camera, st, &ps);
+            st.sample_array = true;
+            const Image r = render_cpu(c.volumes, c.camera, st, &rs);
+            kernel::set_simd_enabled(false);
+            const Image sc = render_cpu(c.volumes, c.camera, st, &ss);
+            EXPECT_NE(ps.simd, "scalar") << what;
+            EXPECT_GT(ps.packet_rays, ps.rays / 2) << what;
+            EXPECT_EQ(rs.packet_rays, 0u) << what;
+            EXPECT_EQ(ss.simd, "scalar") << what;
+            EXPECT_LE(image_error(p, sc).max_abs, 2e-4) << what << " packets " << image_error(p, sc).str();
+            EXPECT_LE(image_error(r, sc).max_abs, 2e-4) << what << " per ray " << image_error(r, sc).str();
+            // Nearest, not linear, sampling ran.
+            EXPECT_GT(image_error(p, linear).max_abs, 0.003) << what;
+        }
+    }
+}
