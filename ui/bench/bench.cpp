@@ -457,7 +457,8 @@ void plot_bench(const BenchReport& r, const std::string& dir) {
     for (const auto& x : r.rows) {
         if (x.experiment != "k-sweep") continue;
         auto& ser = s[x.backend];
-        ser.name = x.backend;
+        // The K sweep runs the paper's method: the CPU backend with its sample array.
+        ser.name = x.backend == "mvr-cpu" ? "mvr-cpu (sample array)" : x.backend;
         auto it = colours.find(x.backend);
         if (it != colours.end()) ser.rgb = it->second;
         ser.points.emplace_back(x.k, x.fps);
