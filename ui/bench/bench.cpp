@@ -124,33 +124,44 @@ struct Config {
 };
 
 // Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
-// parallel camera, a faint constant opacity so no ray terminates.
-double measure_throughput(int size, int threads_hint, std::string* simd) {
-    CubesDesc d;
-    d.count = 1;
-    d.size = size;
-    CubesScene cs = make_cubes(d);
-    cs.volumes[0].tf.opacity = {{0, 0.001}, {1, 0.001}};
+// parallel camera, a faint constant opacity so no ray terminates. The machine's speed drifts
+// over minutes, so the bench measures it again next to each placement's CPU frames.
+struct Throughput {
+    CubesScene cs;
     Camera cam;
-    double c = (size - 1) / 2.0;
-    cam.focal_point = {c, c, c};
-    cam.position = {-10.0 * size, c, c};
-    cam.view_up = {0, 0, 1};
-    cam.parallel = true;
-    cam.parallel_scale = 0.49 * (size - 1);
     RenderSettings st;
-    st.width = st.height = 256;
-    st.sample_distance = 1.0;
-    st.threads = threads_hint;
-    std::vector<double> rates;
-    for (int i = 0; i < 5; ++i) {
-        RenderStats s;
-        render_cpu(cs.volumes, cam, st, &s);
-        rates.push_back(s.samples / std::max(1e-9, s.seconds));
-        if (simd) *simd = s.simd;
+    std::vector<double> all;  // every measurement of the run
+    Throughput(int size, int threads_hint) {
+        CubesDesc d;
+        d.count = 1;
+        d.size = size;
+        cs = make_cubes(d);
+        cs.volumes[0].tf.opacity = {{0, 0.001}, {1, 0.001}};
+        double c = (size - 1) / 2.0;
+        cam.focal_point = {c, c, c};
+        cam.position = {-10.0 * size, c, c};
+        cam.view_up = {0, 0, 1};
+        cam.parallel = true;
+        cam.parallel_scale = 0.49 * (size - 1);
+        st.width = st.height = 256;
+        st.sample_distance = 1.0;
+        st.threads = threads_hint;
     }
-    return median(rates);
-}
+    // The median of n renders (after an untimed one); kept in `all`.
+    double measure(int n, std::string* simd = nullptr) {
+        render_cpu(cs.volumes, cam, st);
+        std::vector<double> rates;
+        for (int i = 0; i < n; ++i) {
+            RenderStats s;
+            render_cpu(cs.volumes, cam, st, &s);
+            rates.push_back(s.samples / std::max(1e-9, s.seconds));
+            if (simd) *simd = s.simd;
+        }
+        const double r = median(rates);
+        all.push_back(r);
+        return r;
+    }
+};
 
 }  // namespace
 
@@ -167,7 +178,8 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
     for (int k : o.ks) configs.push_back({2, 0.0, k, "k-sweep"});
 
     std::string simd;
-    rep.kernel_throughput = measure_throughput(std::min(o.cube_size, 128), 0, &simd);
+    Throughput throughput(std::min(o.cube_size, 128), 0);
+    rep.kernel_throughput = throughput.measure(5, &simd);
     std::unique_ptr<VtkRig> probe;
     std::string gl = "no GL (VTK part skipped)";
     if (o.vtk) {
@@ -225,12 +237,20 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         // machine's speed drifts over minutes: the CPU frames are timed in three rounds, before
         // the GL backend, between it and VTK, and after VTK, so that their median spans the
         // time the other backends were measured in.
+        // Each round starts with an untimed frame (after the other backends' work or an idle
+        // moment the first frame here runs up to twice as long as the next ones) and a
+        // measurement of the long-ray throughput, so that a frame and its floor come from the
+        // same minutes.
         size_t cpu_row = 0;
-        std::vector<double> cpu_ms;
+        std::vector<double> cpu_ms, rates;
         double samples = 0, needed = 0;
         int cpu_done = 0;
         auto cpu_frames = [&](int until) {
             if (!o.runs("mvr-cpu")) return;
+            if (cpu_done < until) {
+                rates.push_back(throughput.measure(1));
+                render_cpu(cs.volumes, frame_camera(base, cpu_done), st);
+            }
             for (; cpu_done < until; ++cpu_done) {
                 RenderStats s;
                 render_cpu(cs.volumes, frame_camera(base, cpu_done), st, &s);
@@ -244,7 +264,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             r.median_ms = median(cpu_ms);
             r.fps = 1e3 / r.median_ms;
             r.samples_per_pixel = samples / o.frames / (double(o.width) * o.height);
-            r.floor_ms = samples / o.frames / rep.kernel_throughput * 1e3;
+            r.floor_ms = samples / o.frames / median(rates) * 1e3;
         };
         if (o.runs("mvr-cpu")) {
             BenchRow r = row("mvr-cpu");
@@ -319,6 +339,9 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             log << buf << std::flush;
         }
     }
+    rep.kernel_throughput = median(throughput.all);
+    rep.throughput_lo = *std::min_element(throughput.all.begin(), throughput.all.end());
+    rep.throughput_hi = *std::max_element(throughput.all.begin(), throughput.all.end());
     return rep;
 }
 
@@ -326,8 +349,10 @@ std::string BenchReport::table() const {
     std::ostringstream out;
     char buf[512];
     out << "machine: " << machine << "\n";
-    std::snprintf(buf, sizeof buf, "mvr-cpu kernel throughput (long rays): %.1f M samples/s\n\n",
-                  kernel_throughput / 1e6);
+    std::snprintf(buf, sizeof buf,
+                  "mvr-cpu kernel throughput (long rays): %.1f M samples/s (median; %.1f-%.1f over the run, "
+                  "measured next to each placement's CPU frames, whose floor uses its own)\n\n",
+                  kernel_throughput / 1e6, throughput_lo / 1e6, throughput_hi / 1e6);
     out << buf;
     out << "cubes gap  | mvr-cpu fps  rmse   | mvr-gl fps  rmse   | vtk-multi fps rmse  | vtk-sep fps rmse      | cpu/multi  cpu/sep  gl/multi  gl/sep  cpu frame/floor  taken/needed\n";
     std::map<std::pair<int, double>, std::map<std::string, const BenchRow*>> by;

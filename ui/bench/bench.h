@@ -49,7 +49,9 @@ struct BenchRow {
 struct BenchReport {
     std::vector<BenchRow> rows;
     std::string machine;          // CPU, threads, GL renderer
-    double kernel_throughput = 0;  // samples per second on long rays (mvr-cpu)
+    double kernel_throughput = 0;  // samples per second on long rays (mvr-cpu): the median of
+                                   // the run's measurements (each placement's floor uses its own)
+    double throughput_lo = 0, throughput_hi = 0;  // their range
     std::string table() const;     // fps and ratios to VTK, targets met or by how much not
 };
 
