@@ -45,7 +45,13 @@ std::vector<double> ticks(double lo, double hi, bool log) {
 
 void write_plot(const Plot& p, const std::string& path) {
     cv::Mat img(p.height, p.width, CV_8UC3, cv::Scalar(255, 255, 255));
-    const int left = 80, right = 190, top = 50, bottom = 60;
+    // The legend's column is as wide as its longest name.
+    int legend = 0;
+    for (const auto& s : p.series) {
+        int base = 0;
+        legend = std::max(legend, cv::getTextSize(s.name, cv::FONT_HERSHEY_SIMPLEX, 0.42, 1, &base).width);
+    }
+    const int left = 80, right = std::max(190, 42 + legend + 12), top = 50, bottom = 60;
     const int pw = p.width - left - right, ph = p.height - top - bottom;
     double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
     for (const auto& s : p.series)
