@@ -38,6 +38,9 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
             // they are many (measured RMSE 0.010-0.011).
             EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
             EXPECT_GT(row.samples_per_pixel, 0);
+            // The floor from the long-ray throughput measured next to this row's frames.
+            EXPECT_TRUE(std::isfinite(row.floor_ms));
+            EXPECT_GT(row.floor_ms, 0);
         }
         if (row.backend == "vtk-multivolume") {
             EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
@@ -46,6 +49,11 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
             EXPECT_LT(row.error.rmse, 0.02) << row.error.str();
         }
     }
+    // The run's throughput is the median of its measurements (one at the start, one per CPU
+    // round), within their range.
+    EXPECT_GT(r.throughput_lo, 0);
+    EXPECT_LE(r.throughput_lo, r.kernel_throughput);
+    EXPECT_LE(r.kernel_throughput, r.throughput_hi);
     std::string dir = tu::temp_dir("bench");
     write_bench_csv(r, dir + "/bench.csv");
     std::string csv = tu::read_text(dir + "/bench.csv");
