@@ -140,10 +140,11 @@ HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const int dims[3], i
     const VI off = hn::Add(hn::Add(hn::Mul(index(z, dims[2]), hn::Set(di, static_cast<int32_t>(sz))),
                                    hn::Mul(index(y, dims[1]), hn::Set(di, static_cast<int32_t>(sy)))),
                            index(x, dims[0]));
-    VF lo, hi;
     if constexpr (kType == ScalarType::Float32) {
         return hn::GatherIndex(df, reinterpret_cast<const float*>(base), off);
-    } else if constexpr (kType == ScalarType::UInt8) {
+    }
+    VF lo, hi;
+    if constexpr (kType == ScalarType::UInt8) {
         fetch_pair<kType>(base, total, off, lo, hi);  // reads the last voxels from earlier
         return lo;
     } else {
