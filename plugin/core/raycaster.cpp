@@ -1579,6 +1579,11 @@ int thread_count(int requested) {
 // Worker threads kept between frames: starting and joining threads for every frame cost
 // about 0.1 ms of system time, a quarter of a small frame. One frame at a time uses them (a
 // render that finds them busy, from another thread, starts its own).
+// A worker that finished waits a short while (kSpin) spinning before it sleeps, and the
+// caller spins for its workers' last items the same way: on this virtual machine a wake-up
+// through the kernel took tens of microseconds, a tenth of a small frame, each way. Frames
+// that follow each other (a camera moving) so find the workers awake; a worker idle longer
+// sleeps as before.
 class WorkerPool {
 public:
     ~WorkerPool() {
@@ -1589,6 +1594,7 @@ public:
         {
             std::lock_guard<std::mutex> lock(m_);
             stop_ = true;
+            generation_.fetch_add(1, std::memory_order_release);
         }
         wake_.notify_all();
         for (auto& t : threads_) t.join();
@@ -1606,40 +1612,61 @@ public:
             }
             job_ = &job;
             workers_ = n - 1;
-            remaining_ = n - 1;
-            ++generation_;
+            remaining_.store(n - 1, std::memory_order_relaxed);
+            generation_.fetch_add(1, std::memory_order_release);
         }
         wake_.notify_all();
         job(0);
-        std::unique_lock<std::mutex> lock(m_);
-        done_.wait(lock, [&] { return remaining_ == 0; });
+        if (!spin([&] { return remaining_.load(std::memory_order_acquire) == 0; })) {
+            std::unique_lock<std::mutex> lock(m_);
+            done_.wait(lock, [&] { return remaining_.load(std::memory_order_acquire) == 0; });
+        }
         job_ = nullptr;
         return true;
     }
 
 private:
+    static constexpr std::chrono::microseconds kSpin{200};
+    // Polls ready() for up to kSpin; true once it holds.
+    template <typename Ready>
+    static bool spin(Ready&& ready) {
+        const auto until = std::chrono::steady_clock::now() + kSpin;
+        for (int i = 0;; ++i) {
+            if (ready()) return true;
+#if defined(__x86_64__) || defined(__i386__)
+            __builtin_ia32_pause();
+#endif
+            if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) return false;
+        }
+    }
     void loop(int id) {
         uint64_t seen = 0;
-        std::unique_lock<std::mutex> lock(m_);
         for (;;) {
-            wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+            auto fresh = [&] { return generation_.load(std::memory_order_acquire) != seen; };
+            if (!spin(fresh)) {
+                std::unique_lock<std::mutex> lock(m_);
+                wake_.wait(lock, fresh);
+            }
+            seen = generation_.load(std::memory_order_acquire);
             if (stop_) return;
-            seen = generation_;
             if (id > workers_) continue;
-            const std::function<void(int)>* job = job_;
-            lock.unlock();
-            (*job)(id);
-            lock.lock();
-            if (--remaining_ == 0) done_.notify_one();
+            (*job_)(id);
+            if (remaining_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+                std::lock_guard<std::mutex> lock(m_);
+                done_.notify_one();
+            }
         }
     }
     std::mutex busy_, m_;
     std::condition_variable wake_, done_;
     std::vector<std::thread> threads_;
+    // Written by run() before generation_ moves on (release), read by the workers after
+    // they see it move (acquire).
     const std::function<void(int)>* job_ = nullptr;
-    int workers_ = 0, remaining_ = 0;
-    uint64_t generation_ = 0;
+    int workers_ = 0;
     bool stop_ = false;
+    std::atomic<int> remaining_{0};
+    std::atomic<uint64_t> generation_{0};
     const pid_t pid_ = getpid();
 };
 
@@ -1652,7 +1679,9 @@ template <typename RowFn>
 // Runs fn(thread, item) for items 0 .. count-1 (rows or tiles) on `threads` threads.
 void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress) {
     std::atomic<int> next{0}, done{0};
-    constexpr int kChunk = 2;
+    // Two items at a time, one where there are few (a small scene's few tiles of uneven cost
+    // would otherwise leave a thread waiting for the other's last pair).
+    const int kChunk = height >= 64 * threads ? 2 : 1;
     auto worker = [&](int id) {
         for (;;) {
             int y0 = next.fetch_add(kChunk);
@@ -1721,17 +1750,36 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
 
 }  // namespace
 
+Image FrameBuffer::take() {
+    drawn_.clear();
+    return std::move(image_);
+}
+
 Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                  const RenderSettings& st, RenderStats* stats, DepthLimit depth,
                  const RenderProgress& progress) {
+    FrameBuffer fb;
+    render_cpu(fb, volumes, camera, st, stats, depth, progress);
+    return fb.take();
+}
+
+const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volumes,
+                        const Camera& camera, const RenderSettings& st, RenderStats* stats,
+                        DepthLimit depth, const RenderProgress& progress) {
     auto t0 = std::chrono::steady_clock::now();
     check_settings(st);
     Frame fr = camera_frame(camera, st.width, st.height);
     std::vector<VolumeSetup> vs = setup_volumes(volumes, st, fr);
-    // Every pixel is written below: the tiles without a volume and the pixels outside the
-    // volumes' rectangles as zero.
-    Image img(st.width, st.height, Image::kUninitialised);
-    if (vs.empty()) std::fill(img.rgba.begin(), img.rgba.end(), 0.0f);
+    constexpr int kTile = 16;
+    const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
+    // Every pixel ends up written: the tiles a volume touches pixel by pixel below (zero where
+    // no ray draws), the others cleared unless they are known to be zero from the frame before.
+    Image& img = fb.image_;
+    if (img.width != st.width || img.height != st.height ||
+        fb.drawn_.size() != static_cast<size_t>(tw) * th) {
+        img = Image(st.width, st.height, Image::kUninitialised);
+        fb.drawn_.assign(static_cast<size_t>(tw) * th, 1);  // unknown contents
+    }
     int threads = thread_count(st.threads);
     std::vector<Tracer> tracers;
     tracers.reserve(threads);
@@ -1757,12 +1805,11 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
         packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
                   (v.mask != nullptr) == (vs[0].mask != nullptr);
     const int lanes = packets ? kernel::packet_lanes() : 1;
-    constexpr int kTile = 16;
     const int bw = packets ? 4 : kTile, bh = packets ? lanes / 4 : 1;
-    const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
     std::vector<PixelRect> rects;
-    for (const auto& v : volumes)
-        if (!v.crop.empty()) rects.push_back(volume_rect(v, camera, st.width, st.height));
+    if (!vs.empty())
+        for (const auto& v : volumes)
+            if (!v.crop.empty()) rects.push_back(volume_rect(v, camera, st.width, st.height));
     std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
@@ -1771,21 +1818,33 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
             for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx)
                 tile_volumes[static_cast<size_t>(ty) * tw + tx].push_back(i);
     }
+    // Per tile: 1 = traced, 2 = to clear (drawn before, no volume now), 0 = nothing to do.
+    // The threads share out only the tiles with work (a small scene has a few dozen of the
+    // 1024 of a 512 x 512 frame).
+    std::vector<uint8_t> work(tile_volumes.size());
+    std::vector<int> todo;
+    for (size_t t = 0; t < work.size(); ++t) {
+        const bool drawn = !tile_volumes[t].empty();
+        work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;
+        fb.drawn_[t] = drawn;
+        if (work[t]) todo.push_back(static_cast<int>(t));
+    }
     std::atomic<uint64_t> traced{0};
-    if (!vs.empty()) {
+    if (!todo.empty()) {
         parallel_rows(
-            tw * th, threads,
-            [&](int id, int t) {
+            static_cast<int>(todo.size()), std::min(threads, static_cast<int>(todo.size())),
+            [&](int id, int item) {
+                const int t = todo[static_cast<size_t>(item)];
                 const std::vector<int>& cand = tile_volumes[static_cast<size_t>(t)];
                 const int tx = t % tw, ty = t / tw;
                 const int x0 = tx * kTile, y0 = ty * kTile;
                 const int x1 = std::min(st.width, x0 + kTile), y1 = std::min(st.height, y0 + kTile);
-                if (cand.empty()) {
-                    // A run of empty tiles in this tile row is cleared by its first tile, a
+                if (work[static_cast<size_t>(t)] != 1) {
+                    // A run of tiles to clear in this tile row is cleared by its first tile, a
                     // row of pixels at a time (not 16 at a time).
-                    if (tx > 0 && tile_volumes[static_cast<size_t>(t) - 1].empty()) return;
+                    if (work[static_cast<size_t>(t)] == 0 || (tx > 0 && work[static_cast<size_t>(t) - 1] == 2)) return;
                     int tx1 = tx + 1;
-                    while (tx1 < tw && tile_volumes[static_cast<size_t>(ty) * tw + tx1].empty()) ++tx1;
+                    while (tx1 < tw && work[static_cast<size_t>(ty) * tw + tx1] == 2) ++tx1;
                     const int xe = std::min(st.width, tx1 * kTile);
                     for (int y = y0; y < y1; ++y) std::fill(img.pixel(x0, y), img.pixel(x0, y) + 4 * (xe - x0), 0.0f);
                     return;

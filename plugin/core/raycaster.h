@@ -105,6 +105,31 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
                  const RenderSettings& settings, RenderStats* stats = nullptr,
                  DepthLimit depth = {}, const RenderProgress& progress = {});
 
+// An image kept between frames by a caller that renders again and again (a viewer, the
+// mapper, the bench): a frame rewrites the 16 x 16 tiles that a volume's projection touches
+// and clears only those of the previous frame's that it no longer touches, instead of
+// writing all 4 MB of a 512 x 512 float image every frame (a fifth to a third of the frame
+// of a small scene). The image is the renderer's: read it, don't write it.
+class FrameBuffer {
+public:
+    const Image& image() const { return image_; }
+    // The image, moved out; the next frame starts from an unknown image again.
+    Image take();
+
+private:
+    friend const Image& render_cpu(FrameBuffer&, const std::vector<RenderVolume>&, const Camera&,
+                                   const RenderSettings&, RenderStats*, DepthLimit,
+                                   const RenderProgress&);
+    Image image_;
+    std::vector<uint8_t> drawn_;  // per tile: 1 where a pixel may be non-zero
+};
+
+// The same render into `fb`: the pixels equal render_cpu's; returns fb.image().
+const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volumes,
+                        const Camera& camera, const RenderSettings& settings,
+                        RenderStats* stats = nullptr, DepthLimit depth = {},
+                        const RenderProgress& progress = {});
+
 struct ReferenceSettings {
     int refine = 8;  // ds_ref = settings.sample_distance / refine
     bool early_termination = false;

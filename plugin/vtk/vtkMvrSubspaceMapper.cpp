@@ -60,6 +60,7 @@ struct vtkMvrSubspaceMapperInternals {
     std::unique_ptr<vtkOpenGLQuadHelper> quad;
     vtkSmartPointer<vtkTextureObject> texture;
     mvr::RenderStats stats;
+    mvr::FrameBuffer frame;  // CPU backend: the image kept between frames
     bool warned_blend = false;
     // GL backend: the renderer (textures, program cache) and the captured depth buffer.
     mvr::gl::GlRenderer gl;
@@ -280,7 +281,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
             }
         }
     }
-    mvr::Image img = mvr::render_cpu(volumes, cam, st, &in.stats, {tmax.data()});
+    const mvr::Image& img = mvr::render_cpu(in.frame, volumes, cam, st, &in.stats, {tmax.data()});
 
     std::vector<float> bottom_up(img.rgba.size());
     for (int y = 0; y < h; ++y)

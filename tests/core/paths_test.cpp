@@ -4,6 +4,7 @@
 
 #include "plugin/core/kernel.h"
 #include "plugin/core/raycaster.h"
+#include "ui/scene/builders.h"
 #include "ui/scene/scene.h"
 
 using namespace mvr;
@@ -338,4 +339,52 @@ TEST(Paths, NearestRunsOnTheVectorPathWithTheScalarPathsPicture) {
             EXPECT_GT(image_error(p, linear).max_abs, 0.003) << what;
         }
     }
+}
+
+TEST(Paths, FrameBufferGivesEachFramesOwnPicture) {
+    // A frame into a kept image clears only the tiles drawn before that nothing reaches now:
+    // every frame of a moving, zooming camera, a frame with nothing to draw and a frame of
+    // another size must equal a render into a fresh image, pixel for pixel.
+    CubesDesc d;
+    d.count = 2;
+    d.size = 24;
+    d.gap = 1.0;
+    CubesScene cs = make_cubes(d);
+    RenderSettings st;
+    st.width = st.height = 96;
+    FrameBuffer fb;
+    struct Step {
+        double azimuth, zoom;
+        int size;
+        bool empty;
+    };
+    const Step steps[] = {{0, 1.0, 96, false}, {40, 2.5, 96, false}, {80, 0.6, 96, false},
+                          {80, 0.6, 96, true},  {10, 1.8, 96, false}, {10, 1.8, 64, false},
+                          {-60, 1.0, 64, false}};
+    size_t dark_before = 0;
+    for (const Step& s : steps) {
+        CameraDesc cd;
+        cd.azimuth = s.azimuth;
+        cd.elevation = 15;
+        cd.zoom = s.zoom;
+        st.width = st.height = s.size;
+        std::vector<RenderVolume> vols = cs.volumes;
+        if (s.empty)  // every volume out of the picture: no tile is traced
+            for (auto& v : vols) v.crop = IndexBox{};
+        Camera cam = scene_camera(cd, cs.volumes, 1.0);
+        const Image& kept = render_cpu(fb, vols, cam, st);
+        Image fresh = render_cpu(vols, cam, st);
+        ASSERT_EQ(kept.width, fresh.width);
+        ASSERT_EQ(kept.height, fresh.height);
+        EXPECT_EQ(image_error(kept, fresh).max_abs, 0.0) << "azimuth " << s.azimuth << " zoom " << s.zoom;
+        size_t lit = 0;
+        for (size_t i = 3; i < fresh.rgba.size(); i += 4) lit += fresh.rgba[i] > 0;
+        if (s.empty) EXPECT_EQ(lit, 0u);
+        else EXPECT_GT(lit, 0u);
+        dark_before += lit == 0;
+    }
+    EXPECT_EQ(dark_before, 1u);
+    Image taken = fb.take();
+    EXPECT_EQ(taken.width, 64);
+    EXPECT_TRUE(fb.image().rgba.empty());
 }

@@ -131,6 +131,7 @@ struct Throughput {
     Camera cam;
     RenderSettings st;
     std::vector<double> all;  // every measurement of the run
+    FrameBuffer fb;
     Throughput(int size, int threads_hint) {
         CubesDesc d;
         d.count = 1;
@@ -149,11 +150,11 @@ struct Throughput {
     }
     // The median of n renders (after an untimed one); kept in `all`.
     double measure(int n, std::string* simd = nullptr) {
-        render_cpu(cs.volumes, cam, st);
+        render_cpu(fb, cs.volumes, cam, st);
         std::vector<double> rates;
         for (int i = 0; i < n; ++i) {
             RenderStats s;
-            render_cpu(cs.volumes, cam, st, &s);
+            render_cpu(fb, cs.volumes, cam, st, &s);
             rates.push_back(s.samples / std::max(1e-9, s.seconds));
             if (simd) *simd = s.simd;
         }
@@ -241,7 +242,9 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         // moment the first frame here runs up to twice as long as the next ones) and a
         // measurement of the long-ray throughput, so that a frame and its floor come from the
         // same minutes.
+        // The frames go to one image kept between them, as in a viewer (FrameBuffer).
         size_t cpu_row = 0;
+        FrameBuffer fb;
         std::vector<double> cpu_ms, rates;
         double samples = 0, needed = 0;
         int cpu_done = 0;
@@ -249,11 +252,11 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             if (!o.runs("mvr-cpu")) return;
             if (cpu_done < until) {
                 rates.push_back(throughput.measure(1));
-                render_cpu(cs.volumes, frame_camera(base, cpu_done), st);
+                render_cpu(fb, cs.volumes, frame_camera(base, cpu_done), st);
             }
             for (; cpu_done < until; ++cpu_done) {
                 RenderStats s;
-                render_cpu(cs.volumes, frame_camera(base, cpu_done), st, &s);
+                render_cpu(fb, cs.volumes, frame_camera(base, cpu_done), st, &s);
                 cpu_ms.push_back(s.seconds * 1e3);
                 samples += s.samples;
                 needed += s.samples_needed;
