@@ -1475,7 +1475,14 @@ struct Tracer {
             }
             if (act.empty()) continue;
             ++stats.rays;
-            if (!add_lane(block_out[l])) march(block_out[l]);
+            if (add_lane(block_out[l])) continue;
+            // Too far from the packet's samples or too many volumes for it: a fresh packet,
+            // else the per-ray path.
+            if (packet.lanes > 0) {
+                finish_packet();
+                if (add_lane(block_out[l])) continue;
+            }
+            march(block_out[l]);
         }
         block.n = 0;
     }
@@ -1705,8 +1712,9 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
 }
 
 // The pixel rectangle [x0, x1] x [y0, y1] (rows from the top) that can see a volume: its
-// projected bounding rectangle plus a pixel of margin; the whole image when a corner is behind
-// the camera; empty (x1 < x0) when it is off screen.
+// projected bounding rectangle plus a pixel of margin; the whole image when some corner is
+// behind the camera; empty (x1 < x0) when it is off screen or wholly behind the camera (a
+// camera turned away, or flown past the volume).
 struct PixelRect {
     int x0, x1, y0, y1;
 };
@@ -1719,6 +1727,7 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
     v.index_bounds(lo, hi);
     Mat4 m = v.index_to_world();
     double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    int behind = 0;
     for (int i = 0; i < 8; ++i) {
         Vec3 p = m.point({i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]});
         double px, py;
@@ -1729,13 +1738,19 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
         } else {
             Vec3 d = p - cam.position;
             double z = dot(d, fwd);
-            if (z <= 1e-9 * length(d)) return {0, w - 1, 0, h - 1};
+            if (z <= 1e-9 * length(d)) {
+                ++behind;
+                continue;
+            }
             Vec3 R = r.dir / dot(r.dir, fwd) - fwd, U = u.dir / dot(u.dir, fwd) - fwd;
             px = dot(d, R) / (z * dot(R, R));
             py = dot(d, U) / (z * dot(U, U));
         }
         x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
     }
+    // The box is convex: with every corner behind the camera's plane no ray (t > 0) meets it.
+    if (behind == 8) return {0, -1, 0, -1};
+    if (behind > 0) return {0, w - 1, 0, h - 1};
     // px = nx in [-1, 1] left to right; py = ny in [-1, 1] bottom to top.
     auto clampi = [](double v, int lo_, int hi_) {
         return static_cast<int>(std::clamp(v, static_cast<double>(lo_) - 1, static_cast<double>(hi_) + 1));

@@ -388,3 +388,27 @@ TEST(Paths, FrameBufferGivesEachFramesOwnPicture) {
     EXPECT_EQ(taken.width, 64);
     EXPECT_TRUE(fb.image().rgba.empty());
 }
+
+TEST(Paths, VolumesBehindTheCameraCostNoRays) {
+    // A camera turned away from every volume traces no pixel (each box lies wholly behind it);
+    // one inside a volume still sees it (a corner behind: the whole picture is tested).
+    CubesDesc d;
+    d.count = 2;
+    d.size = 24;
+    CubesScene cs = make_cubes(d);
+    RenderSettings st;
+    st.width = st.height = 64;
+    Camera away = scene_camera(CameraDesc{}, cs.volumes, 1.0);
+    away.focal_point = away.position + (away.position - away.focal_point);
+    RenderStats s;
+    Image im = render_cpu(cs.volumes, away, st, &s);
+    EXPECT_EQ(s.pixels_traced, 0u);
+    EXPECT_EQ(count_outside(im, 0.0f, 0.0f), 0u);
+    Camera inside = away;
+    inside.position = {11.5, 11.5, 11.5};
+    inside.focal_point = {11.5, 30.0, 11.5};
+    Image in = render_cpu(cs.volumes, inside, st, &s);
+    EXPECT_EQ(s.pixels_traced, static_cast<uint64_t>(st.width) * st.height);
+    EXPECT_GT(count_outside(in, 0.0f, 0.0f), 0u);
+    EXPECT_EQ(count_non_finite(in), 0u);
+}
