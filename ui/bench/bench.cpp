@@ -126,6 +126,9 @@ struct Config {
 // Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
 // parallel camera, a faint constant opacity so no ray terminates. The machine's speed drifts
 // over minutes, so the bench measures it again next to each placement's CPU frames.
+// Untimed CPU frames before each round of timed ones.
+constexpr int kWarmFrames = 3;
+
 struct Throughput {
     CubesScene cs;
     Camera cam;
@@ -238,10 +241,11 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         // machine's speed drifts over minutes: the CPU frames are timed in three rounds, before
         // the GL backend, between it and VTK, and after VTK, so that their median spans the
         // time the other backends were measured in.
-        // Each round starts with an untimed frame (after the other backends' work or an idle
-        // moment the first frame here runs up to twice as long as the next ones) and a
-        // measurement of the long-ray throughput, so that a frame and its floor come from the
-        // same minutes.
+        // Each round starts with a measurement of the long-ray throughput, so that a frame and
+        // its floor come from the same minutes, and kWarmFrames untimed frames of the camera
+        // turning towards the first timed one: after the other backends' work, the throughput
+        // measurement or an idle moment the first frames here run up to twice as long as the
+        // next ones (the third is about the steady rate an interactive rotation sees).
         // The frames go to one image kept between them, as in a viewer (FrameBuffer).
         size_t cpu_row = 0;
         FrameBuffer fb;
@@ -252,7 +256,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             if (!o.runs("mvr-cpu")) return;
             if (cpu_done < until) {
                 rates.push_back(throughput.measure(1));
-                render_cpu(fb, cs.volumes, frame_camera(base, cpu_done), st);
+                for (int w = kWarmFrames; w > 0; --w) render_cpu(fb, cs.volumes, frame_camera(base, cpu_done - w), st);
             }
             for (; cpu_done < until; ++cpu_done) {
                 RenderStats s;
