@@ -1579,7 +1579,9 @@ struct Tracer {
 
 int thread_count(int requested) {
     if (requested > 0) return requested;
-    unsigned h = std::thread::hardware_concurrency();
+    // Asked once: glibc reads /sys/devices/system/cpu/online on every call (an open, a read
+    // and a close: microseconds of a frame that may take a hundred).
+    static const unsigned h = std::thread::hardware_concurrency();
     return h ? static_cast<int>(h) : 1;
 }
 
