@@ -1475,14 +1475,7 @@ struct Tracer {
             }
             if (act.empty()) continue;
             ++stats.rays;
-            if (add_lane(block_out[l])) continue;
-            // Too far from the packet's samples or too many volumes for it: a fresh packet,
-            // else the per-ray path.
-            if (packet.lanes > 0) {
-                finish_packet();
-                if (add_lane(block_out[l])) continue;
-            }
-            march(block_out[l]);
+            if (!add_lane(block_out[l])) march(block_out[l]);
         }
         block.n = 0;
     }

@@ -361,7 +361,7 @@ TEST(Paths, FrameBufferGivesEachFramesOwnPicture) {
     const Step steps[] = {{0, 1.0, 96, false}, {40, 2.5, 96, false}, {80, 0.6, 96, false},
                           {80, 0.6, 96, true},  {10, 1.8, 96, false}, {10, 1.8, 64, false},
                           {-60, 1.0, 64, false}};
-    size_t dark_before = 0;
+    size_t dark_frames = 0;
     for (const Step& s : steps) {
         CameraDesc cd;
         cd.azimuth = s.azimuth;
@@ -381,9 +381,9 @@ TEST(Paths, FrameBufferGivesEachFramesOwnPicture) {
         for (size_t i = 3; i < fresh.rgba.size(); i += 4) lit += fresh.rgba[i] > 0;
         if (s.empty) EXPECT_EQ(lit, 0u);
         else EXPECT_GT(lit, 0u);
-        dark_before += lit == 0;
+        dark_frames += lit == 0;
     }
-    EXPECT_EQ(dark_before, 1u);
+    EXPECT_EQ(dark_frames, 1u);  // only the empty one
     Image taken = fb.take();
     EXPECT_EQ(taken.width, 64);
     EXPECT_TRUE(fb.image().rgba.empty());

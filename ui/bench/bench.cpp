@@ -123,12 +123,12 @@ struct Config {
     std::string experiment;
 };
 
-// Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
-// parallel camera, a faint constant opacity so no ray terminates. The machine's speed drifts
-// over minutes, so the bench measures it again next to each placement's CPU frames.
 // Untimed CPU frames before each round of timed ones.
 constexpr int kWarmFrames = 3;
 
+// Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
+// parallel camera, a faint constant opacity so no ray terminates. The machine's speed drifts
+// over minutes, so the bench measures it again next to each placement's CPU frames.
 struct Throughput {
     CubesScene cs;
     Camera cam;
