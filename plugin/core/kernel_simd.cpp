@@ -14,6 +14,7 @@
 #include <hwy/contrib/math/math-inl.h>
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 
 #include "plugin/core/kernel.h"
@@ -29,20 +30,34 @@ using DU = hn::RebindToUnsigned<DF>;
 using VF = hn::Vec<DF>;
 using VI = hn::Vec<DI>;
 
+// The two voxels of an x pair from the 32-bit word read at the first one (8- and 16-bit data).
+template <ScalarType kType>
+HWY_INLINE void decode_pair(VI g, VF& lo, VF& hi) {
+    const DF df;
+    const DI di;
+    const DU du;
+    if constexpr (kType == ScalarType::Int16) {
+        lo = hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(g)));
+        hi = hn::ConvertTo(df, hn::ShiftRight<16>(g));
+    } else if constexpr (kType == ScalarType::UInt16) {
+        const auto u = hn::BitCast(du, g);
+        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(u, hn::Set(du, 0xFFFFu))));
+        hi = hn::ConvertTo(df, hn::BitCast(di, hn::ShiftRight<16>(u)));
+    } else {  // UInt8
+        const auto u = hn::BitCast(du, g);
+        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(u, hn::Set(du, 0xFFu))));
+        hi = hn::ConvertTo(df, hn::BitCast(di, hn::And(hn::ShiftRight<8>(u), hn::Set(du, 0xFFu))));
+    }
+}
+
 // Lower and upper voxel of the x pair starting at element offset `off`.
 template <ScalarType kType>
 HWY_INLINE void fetch_pair(const uint8_t* base, size_t total_bytes, VI off, VF& lo, VF& hi) {
     const DF df;
     const DI di;
     const DU du;
-    if constexpr (kType == ScalarType::Int16) {
-        VI g = hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::ShiftLeft<1>(off));
-        lo = hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(g)));
-        hi = hn::ConvertTo(df, hn::ShiftRight<16>(g));
-    } else if constexpr (kType == ScalarType::UInt16) {
-        auto g = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::ShiftLeft<1>(off)));
-        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(g, hn::Set(du, 0xFFFFu))));
-        hi = hn::ConvertTo(df, hn::BitCast(di, hn::ShiftRight<16>(g)));
+    if constexpr (kType == ScalarType::Int16 || kType == ScalarType::UInt16) {
+        decode_pair<kType>(hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::ShiftLeft<1>(off)), lo, hi);
     } else if constexpr (kType == ScalarType::UInt8) {
         // The 4-byte read at the last voxels would pass the end: read earlier, shift down.
         VI limit = hn::Set(di, static_cast<int32_t>(total_bytes) - 4);
@@ -54,13 +69,23 @@ HWY_INLINE void fetch_pair(const uint8_t* base, size_t total_bytes, VI off, VF& 
             g = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(base), hn::Sub(off, shift)));
             g = hn::Shr(g, hn::BitCast(du, hn::ShiftLeft<3>(shift)));
         }
-        lo = hn::ConvertTo(df, hn::BitCast(di, hn::And(g, hn::Set(du, 0xFFu))));
-        hi = hn::ConvertTo(df, hn::BitCast(di, hn::And(hn::ShiftRight<8>(g), hn::Set(du, 0xFFu))));
+        decode_pair<kType>(hn::BitCast(di, g), lo, hi);
     } else {  // Float32
         const float* f = reinterpret_cast<const float*>(base);
         lo = hn::GatherIndex(df, f, off);
         hi = hn::GatherIndex(df, f, hn::Add(off, hn::Set(di, 1)));
     }
+}
+
+// Trilinear interpolation of a cell's corners (l: lower x, h: upper x; rows y, y+1 at z, z+1).
+HWY_INLINE VF lerp8(VF fx, VF fy, VF fz, VF l00, VF h00, VF l10, VF h10, VF l01, VF h01, VF l11, VF h11) {
+    VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
+    VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
+    VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
+    VF c11 = hn::MulAdd(fx, hn::Sub(h11, l11), l11);
+    VF c0 = hn::MulAdd(fy, hn::Sub(c10, c00), c00);
+    VF c1 = hn::MulAdd(fy, hn::Sub(c11, c01), c01);
+    return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
 }
 
 // Cell index and weight along one axis: x clamped to [0, n-1], i0 <= n-2 (0 when n == 1).
@@ -89,6 +114,34 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     VI o01 = hn::Add(o00, hn::Set(di, nz));
     VI o11 = hn::Add(o10, hn::Set(di, nz));
     VF l00, h00, l10, h10, l01, h01, l11, h11;
+#if HWY_TARGET == HWY_AVX2
+    if constexpr (kType != ScalarType::Float32) {
+        // One index per lane for the cell's four x pairs (rows y, y+1 at z, z+1) read with
+        // scalar loads: on AMD's Zen an 8-lane vpgatherdd costs about twice the loads it stands
+        // for (g++ builds the vectors from the loads with vmovd / vpinsrd).
+        constexpr int kEs = kType == ScalarType::UInt8 ? 1 : 2;
+        // 8-bit data reads four bytes at the pair: near the end of the grid that would pass it.
+        if (kType != ScalarType::UInt8 ||
+            HWY_LIKELY(hn::AllFalse(di, hn::Gt(o11, hn::Set(di, static_cast<int32_t>(total) - 4))))) {
+            HWY_ALIGN int32_t ob[8];
+            hn::Store(o00, di, ob);
+            const int64_t dy = ny * kEs, dz = nz * kEs;
+            auto w = [&](int l, int64_t d) {
+                int32_t x;
+                std::memcpy(&x, base + int64_t{ob[l]} * kEs + d, 4);
+                return x;
+            };
+            auto row = [&](int64_t d) {
+                return VI{_mm256_setr_epi32(w(0, d), w(1, d), w(2, d), w(3, d), w(4, d), w(5, d), w(6, d), w(7, d))};
+            };
+            decode_pair<kType>(row(0), l00, h00);
+            decode_pair<kType>(row(dy), l10, h10);
+            decode_pair<kType>(row(dz), l01, h01);
+            decode_pair<kType>(row(dy + dz), l11, h11);
+            return lerp8(fx, fy, fz, l00, h00, l10, h10, l01, h01, l11, h11);
+        }
+    }
+#endif
     fetch_pair<kType>(base, total, o00, l00, h00);
     fetch_pair<kType>(base, total, o10, l10, h10);
     fetch_pair<kType>(base, total, o01, l01, h01);
@@ -117,13 +170,7 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
         auto any = hn::Gt(wsum, zero);
         return hn::IfThenElse(any, hn::Div(sum, hn::IfThenElse(any, wsum, one)), hn::Set(df, NAN));
     }
-    VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
-    VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
-    VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
-    VF c11 = hn::MulAdd(fx, hn::Sub(h11, l11), l11);
-    VF c0 = hn::MulAdd(fy, hn::Sub(c10, c00), c00);
-    VF c1 = hn::MulAdd(fy, hn::Sub(c11, c01), c01);
-    return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
+    return lerp8(fx, fy, fz, l00, h00, l10, h10, l01, h01, l11, h11);
 }
 
 // The voxel nearest to each lane's position (the scalar path's nearest(): floor(q + 1/2),
@@ -190,6 +237,31 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
     VF flo = hn::BitCast(df, lo), fhi = hn::BitCast(df, hi);
     first = hn::ConcatEven(df, fhi, flo);
     second = hn::ConcatOdd(df, fhi, flo);
+#endif
+}
+
+// Four floats per element: the 16 bytes at float offset 2 * idx (idx in units of pairs), as
+// two gather_pair calls would give them. On AVX2 one 16-byte load per lane and a 4 x 4
+// transpose in each half of the vector: on AMD's Zen the four 4-lane 64-bit gathers cost about
+// 2.5 times as much.
+HWY_INLINE void gather_quad(const float* base, VI idx, VF& a, VF& b, VF& c, VF& d) {
+#if HWY_TARGET == HWY_AVX2
+    HWY_ALIGN int32_t i[8];
+    hn::Store(idx, DI(), i);
+    auto rows = [&](int l) {
+        return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + 2 * int64_t{i[l]})),
+                                    _mm_loadu_ps(base + 2 * int64_t{i[l + 4]}), 1);
+    };
+    const __m256 r0 = rows(0), r1 = rows(1), r2 = rows(2), r3 = rows(3);
+    const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
+    const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+    a = VF{_mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t2)))};
+    b = VF{_mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t2)))};
+    c = VF{_mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t1), _mm256_castps_pd(t3)))};
+    d = VF{_mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t1), _mm256_castps_pd(t3)))};
+#else
+    gather_pair(base, idx, a, b);
+    gather_pair(base + 2, idx, c, d);
 #endif
 }
 
@@ -263,8 +335,7 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     if (!table_index<kType, kMask>(v, x, y, z, active, Lut::kStride, idx, valid, m)) return false;
     VF op = zero;
     tau = zero;
-    gather_pair(L.e.data(), idx, cr, cg);
-    gather_pair(L.e.data() + 2, idx, cb, alpha);
+    gather_quad(L.e.data(), idx, cr, cg, cb, alpha);
     auto general = hn::And(hn::Or(hn::Lt(m, one), partial), valid);
     const bool need_general = !hn::AllFalse(df, general);
     if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
@@ -309,8 +380,7 @@ HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     hn::Mask<DF> valid;
     VF m;
     if (!table_index<kType, false>(v, x, y, z, active, Lut::kPmStride, idx, valid, m)) return false;
-    gather_pair(L.pm.data(), idx, pr, pg);
-    gather_pair(L.pm.data() + 2, idx, pb, tau);
+    gather_quad(L.pm.data(), idx, pr, pg, pb, tau);
     const auto part = hn::And(partial, valid);
     if (!hn::AllFalse(df, part)) {
         const VF full = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
