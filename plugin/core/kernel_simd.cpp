@@ -228,6 +228,20 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
     const DI di;
     first = hn::GatherIndex(df, base, hn::Add(idx, idx));
     second = hn::GatherIndex(df, base, hn::Add(hn::Add(idx, idx), hn::Set(di, 1)));
+#elif HWY_TARGET == HWY_AVX2
+    // One 8-byte load per lane (see gather_quad): lanes 0, 1, 4, 5 into one vector, 2, 3, 6, 7
+    // into the other, then the even and the odd floats of each half.
+    (void)df;
+    HWY_ALIGN int32_t i[8];
+    hn::Store(idx, DI(), i);
+    auto two = [&](int l) {
+        return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(base + 2 * int64_t{i[l]})),
+                            reinterpret_cast<const double*>(base + 2 * int64_t{i[l + 1]}));
+    };
+    const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
+    const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));
+    first = VF{_mm256_shuffle_ps(a, b, 0x88)};
+    second = VF{_mm256_shuffle_ps(a, b, 0xDD)};
 #else
     const hn::Repartition<int64_t, DF> d64;
     const hn::Half<DI> dh;
