@@ -141,11 +141,37 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
             return lerp8(fx, fy, fz, l00, h00, l10, h10, l01, h01, l11, h11);
         }
     }
+    bool fetched = false;
+    if constexpr (kType == ScalarType::Float32) {
+        // Float pairs: one 8-byte load per lane and row, as in gather_pair.
+        HWY_ALIGN int32_t ob[8];
+        hn::Store(o00, di, ob);
+        const float* f = reinterpret_cast<const float*>(base);
+        auto row = [&](int64_t d, VF& lo, VF& hi) {
+            auto two = [&](int l) {
+                return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(f + ob[l] + d)),
+                                    reinterpret_cast<const double*>(f + ob[l + 1] + d));
+            };
+            const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
+            const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));
+            lo = VF{_mm256_shuffle_ps(a, b, 0x88)};
+            hi = VF{_mm256_shuffle_ps(a, b, 0xDD)};
+        };
+        row(0, l00, h00);
+        row(ny, l10, h10);
+        row(nz, l01, h01);
+        row(int64_t{ny} + nz, l11, h11);
+        fetched = true;
+    }
+#else
+    constexpr bool fetched = false;
 #endif
-    fetch_pair<kType>(base, total, o00, l00, h00);
-    fetch_pair<kType>(base, total, o10, l10, h10);
-    fetch_pair<kType>(base, total, o01, l01, h01);
-    fetch_pair<kType>(base, total, o11, l11, h11);
+    if (!fetched) {
+        fetch_pair<kType>(base, total, o00, l00, h00);
+        fetch_pair<kType>(base, total, o10, l10, h10);
+        fetch_pair<kType>(base, total, o01, l01, h01);
+        fetch_pair<kType>(base, total, o11, l11, h11);
+    }
     if constexpr (kType == ScalarType::Float32) {
         // NaN voxels are no data: the sample interpolates the valid corners of its cell with
         // renormalised weights, and is NaN (skipped) only when all eight are NaN.
