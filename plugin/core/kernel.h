@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "plugin/base/math.h"
@@ -211,6 +212,12 @@ int packet_lanes();
 void trace_packet_simd(Packet& p);
 // Which instruction set the vector path runs on this machine ("AVX3", "AVX2", "SSE4", ...).
 const char* simd_target();
+// The instruction sets the vector path is compiled for that this machine can run, best first
+// ("AVX3", "AVX2", "SSE4", ...), and a switch that makes it run one of them: each target has
+// code of its own (AVX2 reads voxels and tables with scalar loads where the others gather), so
+// tests check every one the machine has. "" returns to the best; false for an unknown name.
+std::vector<std::string> simd_targets();
+bool use_simd_target(const std::string& name);
 // Forces the scalar path everywhere (tests and the bench compare the two).
 void set_simd_enabled(bool on);
 bool simd_enabled();

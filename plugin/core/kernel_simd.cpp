@@ -1202,5 +1202,22 @@ void sample_run_simd(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode
 }
 
 const char* simd_target() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+std::vector<std::string> simd_targets() {
+    std::vector<std::string> out;
+    for (int64_t t : hwy::SupportedAndGeneratedTargets()) out.push_back(hwy::TargetName(t));
+    return out;
+}
+
+bool use_simd_target(const std::string& name) {
+    hwy::SetSupportedTargetsForTest(0);  // the machine's own set (also what "" leaves)
+    if (name.empty()) return true;
+    for (int64_t t : hwy::SupportedAndGeneratedTargets())
+        if (name == hwy::TargetName(t)) {
+            hwy::SetSupportedTargetsForTest(t);
+            return true;
+        }
+    return false;
+}
 }  // namespace mvr::kernel
 #endif

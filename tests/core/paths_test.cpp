@@ -2,6 +2,8 @@
 // path, empty-space skipping against none, and skipping that follows transfer-function edits.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "plugin/core/kernel.h"
 #include "plugin/core/raycaster.h"
 #include "ui/scene/builders.h"
@@ -122,8 +124,9 @@ TEST(Paths, SkippingFollowsTransferFunctionEdits) {
 
 namespace {
 
-// Two cubes of `type` voxels (a ramp along x, NaN holes in the float one) overlapping by half,
-// with a third far off: rays through one volume, through the overlap, and across a gap.
+// Two cubes of `type` voxels (a ramp, steepest along x, then y, then z, so that a mix-up of
+// the axes shows; NaN holes in the float one) overlapping by half, with a third far off: rays
+// through one volume, through the overlap, and across a gap.
 std::vector<RenderVolume> cubes_scene(ScalarType type) {
     auto g = std::make_shared<Grid>();
     const int n = 24;
@@ -133,7 +136,7 @@ std::vector<RenderVolume> cubes_scene(ScalarType type) {
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i) {
-                const double s = i / (n - 1.0);
+                const double s = (4.0 * i + 2.0 * j + k) / (7.0 * (n - 1));  // every axis differs
                 if (type == ScalarType::Float32)
                     g->as<float>()[g->index(i, j, k)] = (i + j + k) % 11 == 0 ? NAN : static_cast<float>(s);
                 else
@@ -210,6 +213,57 @@ TEST(Paths, PacketsMatchThePerRayPath) {
             EXPECT_LE(e.max_abs, 2e-4) << what << " " << e.str();
             EXPECT_GT(image_error(p, Image(p.width, p.height)).max_abs, 0.2) << what << ": something is drawn";
         }
+}
+
+TEST(Paths, EveryInstructionSetGivesTheScalarPathsPicture) {
+    // Each target of the vector path has code of its own (AVX2 reads voxels and table entries
+    // with scalar loads where the others gather; lanes per packet differ): every target this
+    // machine can run, on 8-bit, float (with NaN holes) and masked 16-bit volumes, through the
+    // packets and the per-ray path, against the scalar path.
+    Restore restore;
+    struct TargetReset {
+        ~TargetReset() { kernel::use_simd_target(""); }
+    } reset;
+    Scene ph = phantom_scene(64);
+    struct Case {
+        std::string name;
+        std::vector<RenderVolume> volumes;
+        Camera camera;
+        RenderSettings settings;
+    };
+    RenderSettings cst;
+    cst.width = cst.height = 64;
+    cst.sample_distance = 0.5;
+    std::vector<Case> cases = {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
+                               {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
+                               {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+    const std::vector<std::string> targets = kernel::simd_targets();
+    ASSERT_FALSE(targets.empty());
+    EXPECT_FALSE(kernel::use_simd_target("no such target"));
+    std::string seen;
+    for (const Case& c : cases) {
+        kernel::set_simd_enabled(false);
+        const Image sc = render_cpu(c.volumes, c.camera, c.settings);
+        kernel::set_simd_enabled(true);
+        ASSERT_GT(image_error(sc, Image(sc.width, sc.height)).max_abs, 0.2) << c.name << ": something is drawn";
+        for (const std::string& t : targets) {
+            ASSERT_TRUE(kernel::use_simd_target(t)) << t;
+            for (bool array : {false, true}) {
+                RenderSettings st = c.settings;
+                st.sample_array = array;
+                RenderStats s;
+                const Image v = render_cpu(c.volumes, c.camera, st, &s);
+                const std::string what = c.name + ", " + t + (array ? ", per ray" : ", packets");
+                EXPECT_EQ(s.simd, t) << what;
+                // (Packets need 4 lanes: the one-lane SCALAR target traces ray by ray.)
+                if (!array && kernel::packet_lanes() >= 4) EXPECT_GT(s.packet_rays, s.rays / 2) << what;
+                const ImageError e = image_error(v, sc);
+                EXPECT_LE(e.max_abs, 2e-4) << what << " " << e.str();
+            }
+            if (c.name == "phantom") seen += t + " ";
+        }
+    }
+    std::printf("vector path checked on: %s\n", seen.c_str());
 }
 
 TEST(Paths, PacketsHonourTheDepthLimit) {
