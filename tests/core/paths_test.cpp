@@ -168,6 +168,26 @@ Camera cubes_camera() {
     return c;
 }
 
+// The scenes the packet tests render: 8-bit cubes, float cubes with NaN holes (both
+// overlapping, 64x64, half-voxel steps) and the phantom (masked 16-bit volumes with
+// empty-space skipping).
+struct Case {
+    std::string name;
+    std::vector<RenderVolume> volumes;
+    Camera camera;
+    RenderSettings settings;
+};
+
+std::vector<Case> path_cases() {
+    const Scene ph = phantom_scene(64);
+    RenderSettings cst;
+    cst.width = cst.height = 64;
+    cst.sample_distance = 0.5;
+    return {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
+            {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
+            {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+}
+
 }  // namespace
 
 TEST(Paths, PacketsMatchThePerRayPath) {
@@ -177,19 +197,7 @@ TEST(Paths, PacketsMatchThePerRayPath) {
     // volumes with empty-space skipping). Same samples and rules; only the order of float
     // sums differs.
     Restore restore;
-    Scene ph = phantom_scene(64);
-    struct Case {
-        std::string name;
-        std::vector<RenderVolume> volumes;
-        Camera camera;
-        RenderSettings settings;
-    };
-    RenderSettings cst;
-    cst.width = cst.height = 64;
-    cst.sample_distance = 0.5;
-    std::vector<Case> cases = {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
-                               {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
-                               {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+    const std::vector<Case> cases = path_cases();
     for (const Case& c : cases)
         for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction}) {
             const std::string what = c.name + ", " + overlap_name(m);
@@ -224,19 +232,7 @@ TEST(Paths, EveryInstructionSetGivesTheScalarPathsPicture) {
     struct TargetReset {
         ~TargetReset() { kernel::use_simd_target(""); }
     } reset;
-    Scene ph = phantom_scene(64);
-    struct Case {
-        std::string name;
-        std::vector<RenderVolume> volumes;
-        Camera camera;
-        RenderSettings settings;
-    };
-    RenderSettings cst;
-    cst.width = cst.height = 64;
-    cst.sample_distance = 0.5;
-    std::vector<Case> cases = {{"uint8 cubes", cubes_scene(ScalarType::UInt8), cubes_camera(), cst},
-                               {"float cubes", cubes_scene(ScalarType::Float32), cubes_camera(), cst},
-                               {"phantom", ph.plan.volumes, ph.camera, ph.plan.settings}};
+    const std::vector<Case> cases = path_cases();
     const std::vector<std::string> targets = kernel::simd_targets();
     ASSERT_FALSE(targets.empty());
     EXPECT_FALSE(kernel::use_simd_target("no such target"));
@@ -256,7 +252,9 @@ TEST(Paths, EveryInstructionSetGivesTheScalarPathsPicture) {
                 const std::string what = c.name + ", " + t + (array ? ", per ray" : ", packets");
                 EXPECT_EQ(s.simd, t) << what;
                 // (Packets need 4 lanes: the one-lane SCALAR target traces ray by ray.)
-                if (!array && kernel::packet_lanes() >= 4) EXPECT_GT(s.packet_rays, s.rays / 2) << what;
+                if (!array && kernel::packet_lanes() >= 4) {
+                    EXPECT_GT(s.packet_rays, s.rays / 2) << what;
+                }
                 const ImageError e = image_error(v, sc);
                 EXPECT_LE(e.max_abs, 2e-4) << what << " " << e.str();
             }
