@@ -88,6 +88,22 @@ HWY_INLINE VF lerp8(VF fx, VF fy, VF fz, VF l00, VF h00, VF l10, VF h10, VF l01,
     return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
 }
 
+#if HWY_TARGET == HWY_AVX2
+// The float pairs at base + scale * off[l] for the 8 lanes l: their first and second floats.
+// One 8-byte load per lane (lanes 0, 1, 4, 5 into one vector, 2, 3, 6, 7 into the other), then
+// the even and the odd floats of each half: on AMD's Zen two 4-lane vpgatherqq cost more.
+HWY_INLINE void load_pairs(const float* base, const int32_t* off, int scale, VF& first, VF& second) {
+    auto two = [&](int l) {
+        return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(base + int64_t{scale} * off[l])),
+                            reinterpret_cast<const double*>(base + int64_t{scale} * off[l + 1]));
+    };
+    const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
+    const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));
+    first = VF{_mm256_shuffle_ps(a, b, 0x88)};
+    second = VF{_mm256_shuffle_ps(a, b, 0xDD)};
+}
+#endif
+
 // Cell index and weight along one axis: x clamped to [0, n-1], i0 <= n-2 (0 when n == 1).
 HWY_INLINE VI cell(VF x, float nmax, int32_t i0max, VF& f) {
     const DF df;
@@ -143,24 +159,14 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     }
     bool fetched = false;
     if constexpr (kType == ScalarType::Float32) {
-        // Float pairs: one 8-byte load per lane and row, as in gather_pair.
+        // Float pairs: one 8-byte load per lane and row.
         HWY_ALIGN int32_t ob[8];
         hn::Store(o00, di, ob);
         const float* f = reinterpret_cast<const float*>(base);
-        auto row = [&](int64_t d, VF& lo, VF& hi) {
-            auto two = [&](int l) {
-                return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(f + ob[l] + d)),
-                                    reinterpret_cast<const double*>(f + ob[l + 1] + d));
-            };
-            const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
-            const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));
-            lo = VF{_mm256_shuffle_ps(a, b, 0x88)};
-            hi = VF{_mm256_shuffle_ps(a, b, 0xDD)};
-        };
-        row(0, l00, h00);
-        row(ny, l10, h10);
-        row(nz, l01, h01);
-        row(int64_t{ny} + nz, l11, h11);
+        load_pairs(f, ob, 1, l00, h00);
+        load_pairs(f + ny, ob, 1, l10, h10);
+        load_pairs(f + nz, ob, 1, l01, h01);
+        load_pairs(f + ny + nz, ob, 1, l11, h11);
         fetched = true;
     }
 #else
@@ -255,19 +261,11 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
     first = hn::GatherIndex(df, base, hn::Add(idx, idx));
     second = hn::GatherIndex(df, base, hn::Add(hn::Add(idx, idx), hn::Set(di, 1)));
 #elif HWY_TARGET == HWY_AVX2
-    // One 8-byte load per lane (see gather_quad): lanes 0, 1, 4, 5 into one vector, 2, 3, 6, 7
-    // into the other, then the even and the odd floats of each half.
+    // One 8-byte load per lane (load_pairs).
     (void)df;
     HWY_ALIGN int32_t i[8];
     hn::Store(idx, DI(), i);
-    auto two = [&](int l) {
-        return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(base + 2 * int64_t{i[l]})),
-                            reinterpret_cast<const double*>(base + 2 * int64_t{i[l + 1]}));
-    };
-    const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
-    const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));
-    first = VF{_mm256_shuffle_ps(a, b, 0x88)};
-    second = VF{_mm256_shuffle_ps(a, b, 0xDD)};
+    load_pairs(base, i, 2, first, second);
 #else
     const hn::Repartition<int64_t, DF> d64;
     const hn::Half<DI> dh;
