@@ -77,17 +77,6 @@ HWY_INLINE void fetch_pair(const uint8_t* base, size_t total_bytes, VI off, VF& 
     }
 }
 
-// Trilinear interpolation of a cell's corners (l: lower x, h: upper x; rows y, y+1 at z, z+1).
-HWY_INLINE VF lerp8(VF fx, VF fy, VF fz, VF l00, VF h00, VF l10, VF h10, VF l01, VF h01, VF l11, VF h11) {
-    VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
-    VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
-    VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
-    VF c11 = hn::MulAdd(fx, hn::Sub(h11, l11), l11);
-    VF c0 = hn::MulAdd(fy, hn::Sub(c10, c00), c00);
-    VF c1 = hn::MulAdd(fy, hn::Sub(c11, c01), c01);
-    return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
-}
-
 #if HWY_TARGET == HWY_AVX2
 // The float pairs at base + scale * off[l] for the 8 lanes l: their first and second floats.
 // One 8-byte load per lane (lanes 0, 1, 4, 5 into one vector, 2, 3, 6, 7 into the other), then
@@ -114,6 +103,57 @@ HWY_INLINE VI cell(VF x, float nmax, int32_t i0max, VF& f) {
     return i0;
 }
 
+// The x pairs of the cells at element offsets o00 (lane by lane): rows y and y+1 (ny elements
+// on) at z and z+1 (nz on). On AVX2 one index store per lane and scalar loads: on AMD's Zen an
+// 8-lane vpgatherdd costs about twice the loads it stands for (g++ builds the vectors from the
+// loads with vmovd / vpinsrd). Elsewhere four gathered pairs.
+template <ScalarType kType>
+HWY_INLINE void fetch_cell(const uint8_t* base, size_t total, VI o00, int32_t ny, int32_t nz, VF& l00, VF& h00,
+                           VF& l10, VF& h10, VF& l01, VF& h01, VF& l11, VF& h11) {
+    const DI di;
+    const VI o10 = hn::Add(o00, hn::Set(di, ny)), o01 = hn::Add(o00, hn::Set(di, nz));
+    const VI o11 = hn::Add(o10, hn::Set(di, nz));
+#if HWY_TARGET == HWY_AVX2
+    if constexpr (kType == ScalarType::Float32) {
+        HWY_ALIGN int32_t ob[8];
+        hn::Store(o00, di, ob);
+        const float* f = reinterpret_cast<const float*>(base);
+        load_pairs(f, ob, 1, l00, h00);
+        load_pairs(f + ny, ob, 1, l10, h10);
+        load_pairs(f + nz, ob, 1, l01, h01);
+        load_pairs(f + ny + nz, ob, 1, l11, h11);
+        return;
+    } else {
+        constexpr int kEs = kType == ScalarType::UInt8 ? 1 : 2;
+        // 8-bit data reads four bytes at the pair: near the end of the grid that would pass it
+        // (fetch_pair reads those from earlier).
+        if (kType != ScalarType::UInt8 ||
+            HWY_LIKELY(hn::AllFalse(di, hn::Gt(o11, hn::Set(di, static_cast<int32_t>(total) - 4))))) {
+            HWY_ALIGN int32_t ob[8];
+            hn::Store(o00, di, ob);
+            auto w = [&](int l, int64_t d) {
+                int32_t x;
+                std::memcpy(&x, base + int64_t{ob[l]} * kEs + d, 4);
+                return x;
+            };
+            auto row = [&](int64_t d) {
+                return VI{_mm256_setr_epi32(w(0, d), w(1, d), w(2, d), w(3, d), w(4, d), w(5, d), w(6, d), w(7, d))};
+            };
+            const int64_t dy = int64_t{ny} * kEs, dz = int64_t{nz} * kEs;
+            decode_pair<kType>(row(0), l00, h00);
+            decode_pair<kType>(row(dy), l10, h10);
+            decode_pair<kType>(row(dz), l01, h01);
+            decode_pair<kType>(row(dy + dz), l11, h11);
+            return;
+        }
+    }
+#endif
+    fetch_pair<kType>(base, total, o00, l00, h00);
+    fetch_pair<kType>(base, total, o10, l10, h10);
+    fetch_pair<kType>(base, total, o01, l01, h01);
+    fetch_pair<kType>(base, total, o11, l11, h11);
+}
+
 template <ScalarType kType>
 HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz,
                         VF x, VF y, VF z) {
@@ -126,58 +166,8 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
     const int32_t nz = dims[2] > 1 ? static_cast<int32_t>(sz) : 0;
     VI o00 = hn::Add(hn::Add(hn::Mul(k, hn::Set(di, static_cast<int32_t>(sz))),
                              hn::Mul(j, hn::Set(di, static_cast<int32_t>(sy)))), i);
-    VI o10 = hn::Add(o00, hn::Set(di, ny));
-    VI o01 = hn::Add(o00, hn::Set(di, nz));
-    VI o11 = hn::Add(o10, hn::Set(di, nz));
     VF l00, h00, l10, h10, l01, h01, l11, h11;
-#if HWY_TARGET == HWY_AVX2
-    if constexpr (kType != ScalarType::Float32) {
-        // One index per lane for the cell's four x pairs (rows y, y+1 at z, z+1) read with
-        // scalar loads: on AMD's Zen an 8-lane vpgatherdd costs about twice the loads it stands
-        // for (g++ builds the vectors from the loads with vmovd / vpinsrd).
-        constexpr int kEs = kType == ScalarType::UInt8 ? 1 : 2;
-        // 8-bit data reads four bytes at the pair: near the end of the grid that would pass it.
-        if (kType != ScalarType::UInt8 ||
-            HWY_LIKELY(hn::AllFalse(di, hn::Gt(o11, hn::Set(di, static_cast<int32_t>(total) - 4))))) {
-            HWY_ALIGN int32_t ob[8];
-            hn::Store(o00, di, ob);
-            const int64_t dy = ny * kEs, dz = nz * kEs;
-            auto w = [&](int l, int64_t d) {
-                int32_t x;
-                std::memcpy(&x, base + int64_t{ob[l]} * kEs + d, 4);
-                return x;
-            };
-            auto row = [&](int64_t d) {
-                return VI{_mm256_setr_epi32(w(0, d), w(1, d), w(2, d), w(3, d), w(4, d), w(5, d), w(6, d), w(7, d))};
-            };
-            decode_pair<kType>(row(0), l00, h00);
-            decode_pair<kType>(row(dy), l10, h10);
-            decode_pair<kType>(row(dz), l01, h01);
-            decode_pair<kType>(row(dy + dz), l11, h11);
-            return lerp8(fx, fy, fz, l00, h00, l10, h10, l01, h01, l11, h11);
-        }
-    }
-    bool fetched = false;
-    if constexpr (kType == ScalarType::Float32) {
-        // Float pairs: one 8-byte load per lane and row.
-        HWY_ALIGN int32_t ob[8];
-        hn::Store(o00, di, ob);
-        const float* f = reinterpret_cast<const float*>(base);
-        load_pairs(f, ob, 1, l00, h00);
-        load_pairs(f + ny, ob, 1, l10, h10);
-        load_pairs(f + nz, ob, 1, l01, h01);
-        load_pairs(f + ny + nz, ob, 1, l11, h11);
-        fetched = true;
-    }
-#else
-    constexpr bool fetched = false;
-#endif
-    if (!fetched) {
-        fetch_pair<kType>(base, total, o00, l00, h00);
-        fetch_pair<kType>(base, total, o10, l10, h10);
-        fetch_pair<kType>(base, total, o01, l01, h01);
-        fetch_pair<kType>(base, total, o11, l11, h11);
-    }
+    fetch_cell<kType>(base, total, o00, ny, nz, l00, h00, l10, h10, l01, h01, l11, h11);
     if constexpr (kType == ScalarType::Float32) {
         // NaN voxels are no data: the sample interpolates the valid corners of its cell with
         // renormalised weights, and is NaN (skipped) only when all eight are NaN.
@@ -202,7 +192,13 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
         auto any = hn::Gt(wsum, zero);
         return hn::IfThenElse(any, hn::Div(sum, hn::IfThenElse(any, wsum, one)), hn::Set(df, NAN));
     }
-    return lerp8(fx, fy, fz, l00, h00, l10, h10, l01, h01, l11, h11);
+    VF c00 = hn::MulAdd(fx, hn::Sub(h00, l00), l00);
+    VF c10 = hn::MulAdd(fx, hn::Sub(h10, l10), l10);
+    VF c01 = hn::MulAdd(fx, hn::Sub(h01, l01), l01);
+    VF c11 = hn::MulAdd(fx, hn::Sub(h11, l11), l11);
+    VF c0 = hn::MulAdd(fy, hn::Sub(c10, c00), c00);
+    VF c1 = hn::MulAdd(fy, hn::Sub(c11, c01), c01);
+    return hn::MulAdd(fz, hn::Sub(c1, c0), c0);
 }
 
 // The voxel nearest to each lane's position (the scalar path's nearest(): floor(q + 1/2),
