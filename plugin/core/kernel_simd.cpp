@@ -93,12 +93,52 @@ HWY_INLINE void load_pairs(const float* base, const int32_t* off, int scale, VF&
 }
 #endif
 
+// x truncated to int32 where every lane is known to be in range (clamped first, NaN-free):
+// the bare conversion. Highway's ConvertTo also fixes up lanes that overflow, five more
+// instructions per conversion on x86, four of them on each sample's critical path.
+HWY_INLINE VI trunc_in_range(VF x) {
+#if HWY_TARGET == HWY_AVX2
+    return VI{_mm256_cvttps_epi32(x.raw)};
+#elif HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+    return VI{_mm512_cvttps_epi32(x.raw)};
+#elif HWY_TARGET == HWY_SSE4 || HWY_TARGET == HWY_SSSE3
+    return VI{_mm_cvttps_epi32(x.raw)};
+#else
+    return hn::ConvertTo(DI(), x);
+#endif
+}
+
+// exp(-x) for x >= 0 (the transmittance of optical depth x), to a few ulp: 2^-n e^r with
+// n = round(x / ln 2), r = n ln 2 - x in [-ln 2 / 2, ln 2 / 2] (ln 2 in two parts, Cody and
+// Waite), e^r by its Taylor polynomial of degree 7 (at most 7.4e-8 = 1.3 ulp off over 0..87;
+// 2.3e-7 with degree 6). x is clamped to 87 (e^-87 = 1.6e-38, still a normal float), so
+// infinity and NaN give that, not NaN. About half the instructions of hn::Exp, which handles
+// every x; one runs per step.
+HWY_INLINE VF exp_neg(VF x) {
+    const DF df;
+    const DI di;
+    x = hn::Min(x, hn::Set(df, 87.0f));
+    const VF n = hn::Round(hn::Mul(x, hn::Set(df, 1.44269504f)));
+    VF r = hn::MulAdd(n, hn::Set(df, 0.693359375f), hn::Neg(x));
+    r = hn::MulAdd(n, hn::Set(df, -2.12194440e-4f), r);
+    VF p = hn::Set(df, 1.0f / 5040);
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f / 720));
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f / 120));
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f / 24));
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f / 6));
+    p = hn::MulAdd(p, r, hn::Set(df, 0.5f));
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f));
+    p = hn::MulAdd(p, r, hn::Set(df, 1.0f));
+    const VI e = hn::ShiftLeft<23>(hn::Sub(hn::Set(di, 127), trunc_in_range(n)));  // 2^-n, n in 0..126
+    return hn::Mul(p, hn::BitCast(df, e));
+}
+
 // Cell index and weight along one axis: x clamped to [0, n-1], i0 <= n-2 (0 when n == 1).
 HWY_INLINE VI cell(VF x, float nmax, int32_t i0max, VF& f) {
     const DF df;
     const DI di;
     x = hn::Min(hn::Max(x, hn::Zero(df)), hn::Set(df, nmax));
-    VI i0 = hn::Min(hn::ConvertTo(di, x), hn::Set(di, i0max));
+    VI i0 = hn::Min(trunc_in_range(x), hn::Set(di, i0max));
     f = hn::Sub(x, hn::ConvertTo(df, i0));
     return i0;
 }
@@ -352,7 +392,7 @@ HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     if (hn::AllFalse(df, valid)) return false;
     VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
     e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
-    idx = hn::Mul(hn::ConvertTo(di, e), hn::Set(di, stride / 2));
+    idx = hn::Mul(trunc_in_range(e), hn::Set(di, stride / 2));
     return true;
 }
 
@@ -530,7 +570,7 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     const float h = static_cast<float>((T.hi - T.lo) / F);
     auto prefix = [&](VF s, VF& hi_, VF& lo_, VF& sig, VF& frac) {
         VF x = hn::Min(hn::Max(hn::Mul(hn::Sub(s, vlo), hn::Set(df, 1.0f / h)), c.zero), hn::Set(df, static_cast<float>(F)));
-        VI ic = hn::Min(hn::ConvertTo(di, x), hn::Set(di, F - 1));
+        VI ic = hn::Min(trunc_in_range(x), hn::Set(di, F - 1));
         frac = hn::Sub(x, hn::ConvertTo(df, ic));
         VI pair = hn::Add(ic, ic);
         VF pad;
@@ -557,8 +597,8 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     const float kx = static_cast<float>((n - 1) / (T.hi - T.lo));
     VF xs = hn::Min(hn::Max(hn::Mul(hn::Sub(sf, vlo), hn::Set(df, kx)), c.zero), hn::Set(df, n - 1.0f));
     VF ys = hn::Min(hn::Max(hn::Mul(hn::Sub(sb, vlo), hn::Set(df, kx)), c.zero), hn::Set(df, n - 1.0f));
-    VI i0 = hn::Min(hn::ConvertTo(di, xs), hn::Set(di, n - 2));
-    VI j0 = hn::Min(hn::ConvertTo(di, ys), hn::Set(di, n - 2));
+    VI i0 = hn::Min(trunc_in_range(xs), hn::Set(di, n - 2));
+    VI j0 = hn::Min(trunc_in_range(ys), hn::Set(di, n - 2));
     VF fx = hn::Sub(xs, hn::ConvertTo(df, i0)), fy = hn::Sub(ys, hn::ConvertTo(df, j0));
     VI e00 = hn::Add(hn::Mul(i0, hn::Set(di, n)), j0);
     cr = cg = cb = c.zero;
@@ -927,7 +967,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             p.overlap_steps += hn::CountTrue(df, several);
         }
         // Front to back: the sample's colour attenuated by the depth in front of it.
-        const VF T = hn::Exp(df, hn::Neg(ts));
+        const VF T = exp_neg(ts);
         part_r = hn::MulAdd(T, qr, part_r);
         part_g = hn::MulAdd(T, qg, part_g);
         part_b = hn::MulAdd(T, qb, part_b);
