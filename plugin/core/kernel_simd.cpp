@@ -892,7 +892,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     // Volumes in their order in the scene: the sequential mode combines them in that order.
     int ord[kMaxPacketVolumes];
     for (int j = 0; j < nv; ++j) ord[j] = j;
-    std::sort(ord, ord + nv, [&](int a, int b) { return p.vols[static_cast<size_t>(a)] < p.vols[static_cast<size_t>(b)]; });
+    if (nv > 1)
+        std::sort(ord, ord + nv, [&](int a, int b) { return p.vols[static_cast<size_t>(a)] < p.vols[static_cast<size_t>(b)]; });
     const VF zero = hn::Zero(df);
     const VI ione = hn::Set(di, 1);
     const VF stop = hn::Set(df, p.tau_stop < 3e38 ? static_cast<float>(p.tau_stop) : INFINITY);

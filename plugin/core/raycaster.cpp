@@ -852,8 +852,11 @@ struct Tracer {
     std::vector<Active> act;
     RenderStats stats;
 
+    const double tau_stop;  // -ln(1 - termination): a ray stops at this optical depth
+
     Tracer(const std::vector<VolumeSetup>& v, const RenderSettings& s)
-        : vs(v), st(s), slots(s.subspace_length) {}
+        : vs(v), st(s), slots(s.subspace_length),
+          tau_stop(s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination)) {}
 
     // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
     // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
@@ -921,7 +924,7 @@ struct Tracer {
         const int K = st.subspace_length;
         const float term = static_cast<float>(st.termination);
         kernel::RayAcc acc;
-        acc.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
+        acc.tau_stop = tau_stop;
         int64_t s0 = kmin;
         int64_t k_stop = kmax;  // last sample composited
         double tau_rate = 0;    // optical depth per sample seen so far (termination estimate)
@@ -1092,7 +1095,7 @@ struct Tracer {
         const double ds = st.sample_distance;
         const double tol = std::max(1e-9, st.tolerance);
         kernel::RayAcc acc;
-        acc.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
+        acc.tau_stop = tau_stop;
         // Stretches: the sorted ends of every piece.
         std::vector<double> ends;
         std::vector<std::pair<double, double>> span(act.size());
@@ -1419,7 +1422,7 @@ struct Tracer {
     // Traces the packet's lanes and writes their pixels and statistics.
     void finish_packet() {
         if (packet.lanes == 0) return;
-        packet.tau_stop = st.termination >= 1.0 ? INFINITY : -std::log1p(-st.termination);
+        packet.tau_stop = tau_stop;
         packet.mode = st.overlap;
         kernel::trace_packet_simd(packet);
         stats.samples += packet.taken;
