@@ -1810,15 +1810,20 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
     // tile no volume touches costs nothing.
     // The packet path (kernel.h) when every volume is on the vector path with the one-sample
-    // rule, of one voxel type, all with or all without a mask: blocks of pixels the shape of
-    // the vector's lanes (4 x 4 for 16).
+    // rule, of one voxel type, all with or all without a mask: blocks of pixels as many as the
+    // vector's lanes.
     bool packets = !st.sample_array && kernel::simd_enabled() && st.integrator == Integrator::Exponential && !vs.empty() &&
                    kernel::packet_lanes() >= 4;
     for (const auto& v : vs)
         packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
                   (v.mask != nullptr) == (vs[0].mask != nullptr);
     const int lanes = packets ? kernel::packet_lanes() : 1;
-    const int bw = packets ? 4 : kTile, bh = packets ? lanes / 4 : 1;
+    // Packet blocks four pixels tall (2 x 4 for 8 lanes, 4 x 4 for 16). Measured for 8 lanes
+    // (AVX2), as the share of the packets' lane steps used: at three cubes 8 apart 0.59 for
+    // 2 x 4 against 0.48 for 4 x 2 (1 x 8: 0.66, but 0.83 against 0.89 on the atlas); on the
+    // default scene, the atlas and two cubes touching 2 x 4 used as many or more (0.93, 0.89,
+    // 0.88).
+    const int bh = packets ? std::min(4, lanes) : 1, bw = packets ? lanes / bh : kTile;
     std::vector<PixelRect> rects;
     if (!vs.empty())
         for (const auto& v : volumes)
