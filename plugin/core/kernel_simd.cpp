@@ -95,7 +95,8 @@ HWY_INLINE void load_pairs(const float* base, const int32_t* off, int scale, VF&
 
 // x truncated to int32 where every lane is known to be in range (clamped first, NaN-free):
 // the bare conversion. Highway's ConvertTo also fixes up lanes that overflow, five more
-// instructions per conversion on x86, four of them on each sample's critical path.
+// instructions per conversion on x86, where a trilinear sample has four (its cell's three
+// axes and the table entry) and the kernel is bound by instruction throughput.
 HWY_INLINE VI trunc_in_range(VF x) {
 #if HWY_TARGET == HWY_AVX2
     return VI{_mm256_cvttps_epi32(x.raw)};
@@ -249,7 +250,7 @@ HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const int dims[3], i
     const DF df;
     const DI di;
     auto index = [&](VF q, int n) {
-        return hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(hn::Add(q, hn::Set(df, 0.5f)))), hn::Zero(di)),
+        return hn::Min(hn::Max(trunc_in_range(hn::Floor(hn::Add(q, hn::Set(df, 0.5f)))), hn::Zero(di)),
                        hn::Set(di, n - 1));
     };
     const VI off = hn::Add(hn::Add(hn::Mul(index(z, dims[2]), hn::Set(di, static_cast<int32_t>(sz))),
