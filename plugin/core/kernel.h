@@ -40,6 +40,18 @@ struct Lut {
     float tau(int i) const { return e[i * kStride + 5]; }
 };
 
+// A grid as the vector sampler reads it, derived once per frame (set_simd_grid), not at every
+// step: per axis the largest index (as float for clamping positions, as int for nearest
+// sampling) and the largest first corner of a cell (0 along an axis of one voxel); the
+// strides in elements, and the offsets of a cell's next row and slice (0 along such an axis).
+struct SimdGrid {
+    float fmax[3] = {0, 0, 0};
+    int32_t imax[3] = {0, 0, 0};
+    int32_t i0max[3] = {0, 0, 0};
+    int32_t sy = 0, sz = 0, ny = 0, nz = 0;
+};
+SimdGrid simd_grid(const int dims[3], int64_t sy, int64_t sz);
+
 struct VolumeSetup {
     Mat4 world_to_index;
     double lo[3], hi[3];    // the index box the ray is clipped to
@@ -60,6 +72,8 @@ struct VolumeSetup {
     float mlo[3] = {0, 0, 0};
     size_t mask_bytes = 0;
     std::shared_ptr<const Lut> lut;  // shared with the table cache: never copied per frame
+    SimdGrid vgrid, mgrid;           // the voxels' and the mask's, for the vector path
+    float lut_top = 0;               // lut->n - 1, the last table entry
     float ds = 1, inv_unit = 1;
     bool linear = true;
     bool simd = false;  // the vector path handles this volume (type, sizes, interpolation)

@@ -196,19 +196,15 @@ HWY_INLINE void fetch_cell(const uint8_t* base, size_t total, VI o00, int32_t ny
 }
 
 template <ScalarType kType>
-HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz,
-                        VF x, VF y, VF z) {
+HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const SimdGrid& g, VF x, VF y, VF z) {
     VF fx, fy, fz;
-    VI i = cell(x, dims[0] - 1.0f, std::max(dims[0] - 2, 0), fx);
-    VI j = cell(y, dims[1] - 1.0f, std::max(dims[1] - 2, 0), fy);
-    VI k = cell(z, dims[2] - 1.0f, std::max(dims[2] - 2, 0), fz);
+    VI i = cell(x, g.fmax[0], g.i0max[0], fx);
+    VI j = cell(y, g.fmax[1], g.i0max[1], fy);
+    VI k = cell(z, g.fmax[2], g.i0max[2], fz);
     const DI di;
-    const int32_t ny = dims[1] > 1 ? static_cast<int32_t>(sy) : 0;
-    const int32_t nz = dims[2] > 1 ? static_cast<int32_t>(sz) : 0;
-    VI o00 = hn::Add(hn::Add(hn::Mul(k, hn::Set(di, static_cast<int32_t>(sz))),
-                             hn::Mul(j, hn::Set(di, static_cast<int32_t>(sy)))), i);
+    VI o00 = hn::Add(hn::Add(hn::Mul(k, hn::Set(di, g.sz)), hn::Mul(j, hn::Set(di, g.sy))), i);
     VF l00, h00, l10, h10, l01, h01, l11, h11;
-    fetch_cell<kType>(base, total, o00, ny, nz, l00, h00, l10, h10, l01, h01, l11, h11);
+    fetch_cell<kType>(base, total, o00, g.ny, g.nz, l00, h00, l10, h10, l01, h01, l11, h11);
     if constexpr (kType == ScalarType::Float32) {
         // NaN voxels are no data: the sample interpolates the valid corners of its cell with
         // renormalised weights, and is NaN (skipped) only when all eight are NaN.
@@ -245,17 +241,15 @@ HWY_INLINE VF trilinear(const uint8_t* base, size_t total, const int dims[3], in
 // The voxel nearest to each lane's position (the scalar path's nearest(): floor(q + 1/2),
 // clamped into the grid): one gathered element per sample where trilinear() takes four pairs.
 template <ScalarType kType>
-HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz, VF x, VF y,
-                         VF z) {
+HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const SimdGrid& g, VF x, VF y, VF z) {
     const DF df;
     const DI di;
-    auto index = [&](VF q, int n) {
+    auto index = [&](VF q, int a) {
         return hn::Min(hn::Max(trunc_in_range(hn::Floor(hn::Add(q, hn::Set(df, 0.5f)))), hn::Zero(di)),
-                       hn::Set(di, n - 1));
+                       hn::Set(di, g.imax[a]));
     };
-    const VI off = hn::Add(hn::Add(hn::Mul(index(z, dims[2]), hn::Set(di, static_cast<int32_t>(sz))),
-                                   hn::Mul(index(y, dims[1]), hn::Set(di, static_cast<int32_t>(sy)))),
-                           index(x, dims[0]));
+    const VI off = hn::Add(hn::Add(hn::Mul(index(z, 2), hn::Set(di, g.sz)), hn::Mul(index(y, 1), hn::Set(di, g.sy))),
+                           index(x, 0));
     if constexpr (kType == ScalarType::Float32) {
         return hn::GatherIndex(df, reinterpret_cast<const float*>(base), off);
     }
@@ -274,16 +268,15 @@ HWY_INLINE VF nearest_at(const uint8_t* base, size_t total, const int dims[3], i
 
 // A volume's sample by its interpolation.
 template <ScalarType kType>
-HWY_INLINE VF voxel_at(bool linear, const uint8_t* base, size_t total, const int dims[3], int64_t sy, int64_t sz,
+HWY_INLINE VF voxel_at(bool linear, const uint8_t* base, size_t total, const SimdGrid& g,
                        VF x, VF y, VF z) {
-    return linear ? trilinear<kType>(base, total, dims, sy, sz, x, y, z)
-                  : nearest_at<kType>(base, total, dims, sy, sz, x, y, z);
+    return linear ? trilinear<kType>(base, total, g, x, y, z) : nearest_at<kType>(base, total, g, x, y, z);
 }
 
 // The interpolated mask fraction (0..1) at clamped index positions x, y, z.
 HWY_INLINE VF mask_at(const VolumeSetup& v, VF x, VF y, VF z) {
     const DF df;
-    return hn::Mul(voxel_at<ScalarType::UInt8>(v.linear, v.mask, v.mask_bytes, v.mdims, v.msy, v.msz,
+    return hn::Mul(voxel_at<ScalarType::UInt8>(v.linear, v.mask, v.mask_bytes, v.mgrid,
                                                hn::Sub(x, hn::Set(df, v.mlo[0])),
                                                hn::Sub(y, hn::Set(df, v.mlo[1])),
                                                hn::Sub(z, hn::Set(df, v.mlo[2]))),
@@ -382,7 +375,7 @@ HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     const DI di;
     const Lut& L = *v.lut;
     const VF zero = hn::Zero(df);
-    VF val = voxel_at<kType>(v.linear, v.voxels, v.total_bytes, v.dims, v.sy, v.sz, x, y, z);
+    VF val = voxel_at<kType>(v.linear, v.voxels, v.total_bytes, v.vgrid, x, y, z);
     valid = active;
     if constexpr (kType == ScalarType::Float32) valid = hn::AndNot(hn::IsNaN(val), valid);
     m = hn::Set(df, 1.0f);
@@ -392,7 +385,7 @@ HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     }
     if (hn::AllFalse(df, valid)) return false;
     VF e = hn::MulAdd(val, hn::Set(df, L.scale), hn::Set(df, L.bias));
-    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, static_cast<float>(L.n - 1))));
+    e = hn::IfThenElseZero(valid, hn::Min(hn::Max(e, zero), hn::Set(df, v.lut_top)));
     idx = hn::Mul(trunc_in_range(e), hn::Set(di, stride / 2));
     return true;
 }
@@ -535,7 +528,7 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     };
     // Back ends of the lanes' segments; fronts are the backs shifted up by one lane.
     const VF fb = hn::Add(fi, hn::Set(df, 0.5f));
-    VF vb = trilinear<kType>(v.voxels, v.total_bytes, v.dims, v.sy, v.sz, px(fb, c.sx, c.px, 0),
+    VF vb = trilinear<kType>(v.voxels, v.total_bytes, v.vgrid, px(fb, c.sx, c.px, 0),
                              px(fb, c.sy, c.py, 1), px(fb, c.sz, c.pz, 2));
     const double ds = v.ds;
     const bool one = run.kb == run.ke;

@@ -132,6 +132,20 @@ void Slots::reset(int n) {
     std::fill_n(t.begin(), n, 0.f);
 }
 
+SimdGrid simd_grid(const int dims[3], int64_t sy, int64_t sz) {
+    SimdGrid g;
+    for (int a = 0; a < 3; ++a) {
+        g.fmax[a] = static_cast<float>(dims[a] - 1);
+        g.imax[a] = dims[a] - 1;
+        g.i0max[a] = std::max(dims[a] - 2, 0);
+    }
+    g.sy = static_cast<int32_t>(sy);
+    g.sz = static_cast<int32_t>(sz);
+    g.ny = dims[1] > 1 ? g.sy : 0;
+    g.nz = dims[2] > 1 ? g.sz : 0;
+    return g;
+}
+
 namespace {
 std::atomic<bool> g_simd{true};
 }
@@ -794,6 +808,9 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
         }
         const std::string tf_key = v.tf.cache_key();
         s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size);
+        s.lut_top = static_cast<float>(s.lut->n - 1);
+        s.vgrid = kernel::simd_grid(s.dims, s.sy, s.sz);
+        if (s.mask) s.mgrid = kernel::simd_grid(s.mdims, s.msy, s.msz);
         if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
             s.seg = 2;
             s.pre = cached_preintegration(v.tf, tf_key, st.sample_distance, st.preintegration_size);
