@@ -899,9 +899,21 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
     VI kstop = hn::Zero(di), vterm = hn::Zero(di);
+    // The samples taken, counted per lane (a vector subtraction a step, where a count of the
+    // mask's bits and a store took four instructions) and summed every 2^20 steps (a lane
+    // takes at most kMaxPacketVolumes a step, so the count stays far below 2^31) and at the end.
+    VI vtaken = hn::Zero(di);
+    uint64_t slots = 0;
+    auto flush_taken = [&] {
+        HWY_ALIGN int32_t t[M];
+        hn::Store(vtaken, di, t);
+        for (int l = 0; l < N; ++l) p.taken += static_cast<uint64_t>(t[l]);
+        vtaken = hn::Zero(di);
+    };
     for (int step = 1;; ++step) {
         const auto alive = hn::RebindMask(df, hn::Ne(vlive, hn::Zero(di)));
         if (hn::AllFalse(df, alive)) break;
+        if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
         // One volume per lane: its premultiplied colour and depth (q*); where several meet,
         // the slot of the sample array (s*), as in the per-ray path's run_impl.
         VF qr = zero, qg = zero, qb = zero, qt = zero;
@@ -926,8 +938,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             const VF len = hn::IfThenElse(is_e, hn::LoadU(df, f + 7 * M),
                                           hn::IfThenElse(is_b, hn::LoadU(df, f + 6 * M), hn::Set(df, v.ds)));
             VF pr, pg, pb, alpha = zero, tau;
-            p.taken += hn::CountTrue(df, lanes);
-            p.lane_slots += static_cast<uint64_t>(N);
+            vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, lanes)));
+            slots += static_cast<uint64_t>(N);
             if constexpr (kMask) {
                 VF cr, cg, cb;
                 if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
@@ -1002,6 +1014,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits), vlive = hn::Load(di, live);
         }
     }
+    flush_taken();
+    p.lane_slots += slots;
     {
         HWY_ALIGN int32_t ks[M] = {}, tm[M] = {};
         hn::Store(kstop, di, ks);
