@@ -11,9 +11,13 @@
 namespace mvr {
 
 // An allocator whose elements are default-initialised: a vector resized with it leaves
-// floats unwritten (Image's kUninitialised), where std::allocator would zero them.
+// floats unwritten (Image's kUninitialised), where std::allocator would zero them. Its
+// blocks start on a cache line (64 bytes): the CPU backend's threads write the pixels of
+// neighbouring 16-pixel tiles (256 bytes a row), and with malloc's 16-byte alignment each
+// tile row shared a cache line with the next tile's, which another thread was writing.
 template <typename T>
 struct DefaultInitAllocator : std::allocator<T> {
+    static constexpr std::align_val_t kAlign{64};
     template <typename U>
     struct rebind {
         using other = DefaultInitAllocator<U>;
@@ -21,6 +25,8 @@ struct DefaultInitAllocator : std::allocator<T> {
     DefaultInitAllocator() = default;
     template <typename U>
     DefaultInitAllocator(const DefaultInitAllocator<U>&) {}
+    T* allocate(size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), kAlign)); }
+    void deallocate(T* p, size_t) noexcept { ::operator delete(p, kAlign); }
     template <typename U>
     void construct(U* p) {
         ::new (static_cast<void*>(p)) U;

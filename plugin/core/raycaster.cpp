@@ -862,7 +862,10 @@ void write_pixel(const kernel::RayAcc& acc, float out[4]) {
     write_pixel(acc, static_cast<float>(-std::expm1(-acc.tau)), out);
 }
 
-struct Tracer {
+// A thread's tracer, alone on its cache lines (the tracers of a frame sit side by side in a
+// vector, and each writes its statistics and packet state per ray: sharing a line with the
+// next one's cost 5-10% of a small frame on two threads).
+struct alignas(128) Tracer {
     const std::vector<VolumeSetup>& vs;
     const RenderSettings& st;
     Slots slots;
