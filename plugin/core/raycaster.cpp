@@ -1713,8 +1713,9 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
             if (y0 >= height) break;
             int y1 = std::min(height, y0 + kChunk);
             for (int y = y0; y < y1; ++y) fn(id, y);
+            if (!progress) continue;  // (a second shared counter only for the progress)
             int d = done.fetch_add(y1 - y0) + (y1 - y0);
-            if (id == 0 && progress) progress(static_cast<double>(d) / height);
+            if (id == 0) progress(static_cast<double>(d) / height);
         }
     };
     const std::function<void(int)> job = worker;
@@ -1867,7 +1868,6 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         fb.drawn_[t] = drawn;
         if (work[t]) todo.push_back(static_cast<int>(t));
     }
-    std::atomic<uint64_t> traced{0};
     if (!todo.empty()) {
         parallel_rows(
             static_cast<int>(todo.size()), std::min(threads, static_cast<int>(todo.size())),
@@ -1937,7 +1937,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                 // The blocks' rays fill packets in turn (not one packet per block, which at the
                 // volumes' silhouettes would leave lanes empty); the last one is traced here.
                 if (packets) tr.finish_packet();
-                traced += n;
+                tr.stats.pixels_traced += n;
             },
             progress);
     }
@@ -1957,8 +1957,8 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
             stats->packet_samples += t.stats.packet_samples;
             stats->packet_lane_slots += t.stats.packet_lane_slots;
             stats->packet_overlap_steps += t.stats.packet_overlap_steps;
+            stats->pixels_traced += t.stats.pixels_traced;
         }
-        stats->pixels_traced = traced;
         bool any_simd = false;
         for (const auto& v : vs) any_simd |= v.simd;
         stats->simd = any_simd && kernel::simd_enabled() ? kernel::simd_target() : "scalar";
