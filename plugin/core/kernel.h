@@ -89,7 +89,7 @@ struct VolumeSetup {
     bool skip = false;
     int bdims[3] = {0, 0, 0};
     double crop_lo[3] = {0, 0, 0};
-    std::vector<uint8_t> brick_visible;
+    std::shared_ptr<const std::vector<uint8_t>> brick_visible;  // shared with its cache, not copied per frame
 };
 
 constexpr int kBrick = 8;

@@ -710,7 +710,7 @@ std::shared_ptr<const BrickData> bricks_for(const RenderVolume& v) {
 // TF) and recomputed when the TF is edited, not every frame.
 struct VisEntry {
     std::shared_ptr<const BrickData> bricks;  // keeps the address from being reused
-    std::vector<uint8_t> visible;
+    std::shared_ptr<const std::vector<uint8_t>> visible;
     size_t count = 0;
 };
 
@@ -730,25 +730,26 @@ void brick_visibility(const RenderVolume& v, const std::string& tf_key, VolumeSe
         std::lock_guard<std::mutex> lock(mu);
         auto it = cache.find(key);
         if (it != cache.end()) {
-            s.brick_visible = it->second.visible;
+            s.brick_visible = it->second.visible;  // shared, not copied
             visible = it->second.count;
             found = true;
         }
     }
     if (!found) {
-        s.brick_visible.assign(b->lo.size(), 0);
+        auto vis = std::make_shared<std::vector<uint8_t>>(b->lo.size(), 0);
         for (size_t q = 0; q < b->lo.size(); ++q) {
             if (b->mmax[q] == 0 || !(b->lo[q] <= b->hi[q])) continue;
             double x0 = b->lo[q] * g.rescale_slope + g.rescale_intercept;
             double x1 = b->hi[q] * g.rescale_slope + g.rescale_intercept;
             if (x0 > x1) std::swap(x0, x1);
             if (v.tf.max_opacity(x0, x1) > 0) {
-                s.brick_visible[q] = 1;
+                (*vis)[q] = 1;
                 ++visible;
             }
         }
         std::lock_guard<std::mutex> lock(mu);
         if (cache.size() > 256) cache.clear();
+        s.brick_visible = vis;
         cache[key] = VisEntry{b, s.brick_visible, visible};
     }
     // Skipping pays only where a good part of the box is empty.
@@ -1298,10 +1299,11 @@ struct alignas(128) Tracer {
                 act.push_back(p);
             }
         };
+        const uint8_t* visible = v.brick_visible->data();
         for (int guard = 0; guard < 3 * (v.bdims[0] + v.bdims[1] + v.bdims[2]) + 8; ++guard) {
             double texit = std::min({tnext[0], tnext[1], tnext[2], t1});
             size_t b = (static_cast<size_t>(cell[2]) * v.bdims[1] + cell[1]) * v.bdims[0] + cell[0];
-            bool vis = v.brick_visible[b] != 0;
+            bool vis = visible[b] != 0;
             if (vis && open < 0) open = t;
             if (!vis && open >= 0) {
                 close(t);
