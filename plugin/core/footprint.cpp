@@ -49,6 +49,31 @@ bool Outline::contains(double x, double y, double margin) const {
     return true;
 }
 
+bool Outline::row_span(double y, double margin, double* x0, double* x1) const {
+    if (unbounded) {
+        *x0 = -INFINITY;
+        *x1 = INFINITY;
+        return true;
+    }
+    if (hull.empty() || y < lo[1] - margin || y > hi[1] + margin) return false;
+    double a = lo[0] - margin, b = hi[0] + margin;
+    // Each edge's half-plane n . (x, y) >= c - margin bounds x from one side; an edge along
+    // the row's direction (n_x = 0) holds the whole row or none of it.
+    for (const auto& e : edges) {
+        const double r = e[2] - margin - e[1] * y;
+        if (e[0] > 0)
+            a = std::max(a, r / e[0]);
+        else if (e[0] < 0)
+            b = std::min(b, r / e[0]);
+        else if (r > 0)
+            return false;
+    }
+    if (!(a <= b)) return false;
+    *x0 = a;
+    *x1 = b;
+    return true;
+}
+
 bool Outline::meets(double x0, double y0, double x1, double y1) const {
     if (unbounded) return true;
     if (hull.empty()) return false;

@@ -3,9 +3,8 @@
 // rectangles of whole tiles. The GLSL backend draws only these rectangles instead of a quad
 // over the whole viewport, so pixels no volume projects to run no fragment at all (on
 // llvmpipe a fragment costs its program's straight-line code even when it hits nothing).
-// Pure arithmetic (no GL), so it lives in the core with its tests. (The CPU backend keeps its
-// per-volume bounding rectangles: testing pixels against the outlines instead traced the
-// same rays in the same time on the cube and atlas scenes.)
+// Pure arithmetic (no GL), so it lives in the core with its tests. The CPU backend traces,
+// in each row of a tile, the pixels between where the row crosses the outlines (row_span).
 #pragma once
 
 #include <array>
@@ -48,6 +47,9 @@ struct Outline {
     bool contains(double x, double y, double margin) const;
     // The rectangle [x0, x1] x [y0, y1] meets the outline.
     bool meets(double x0, double y0, double x1, double y1) const;
+    // Where the horizontal line at height y crosses the outline grown by `margin` (as
+    // contains(): every x in [*x0, *x1] at this y is contained); false when it misses it.
+    bool row_span(double y, double margin, double* x0, double* x1) const;
 };
 
 // RayGenerator's projection of the camera: a ray of pixel (x, y) meets the box only if the

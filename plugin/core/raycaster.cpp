@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "plugin/base/error.h"
+#include "plugin/core/footprint.h"
 #include "plugin/core/kernel.h"
 
 namespace mvr {
@@ -1847,10 +1848,20 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     // default scene, the atlas and two cubes touching 2 x 4 used as many or more (0.93, 0.89,
     // 0.88).
     const int bh = packets ? std::min(4, lanes) : 1, bw = packets ? lanes / bh : kTile;
+    // Each volume's pixel rectangle, and its outline (the convex hull of its box's projected
+    // corners, footprint.h): a tile row traces only the pixels where it crosses some
+    // candidate's outline, grown by a pixel. A small or turned box fills half its rectangle or
+    // less (at three cubes 8 apart half the rectangles' pixels met no volume).
     std::vector<PixelRect> rects;
+    std::vector<Outline> outlines;
     if (!vs.empty())
         for (const auto& v : volumes)
-            if (!v.crop.empty()) rects.push_back(volume_rect(v, camera, st.width, st.height));
+            if (!v.crop.empty()) {
+                rects.push_back(volume_rect(v, camera, st.width, st.height));
+                double lo[3], hi[3];
+                v.index_bounds(lo, hi);
+                outlines.push_back(project_outline(camera, st.width, st.height, box_corners(v.index_to_world(), lo, hi)));
+            }
     std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
@@ -1901,8 +1912,14 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                     uint32_t m = 0;
                     for (int c : cand) {
                         const PixelRect& q = rects[static_cast<size_t>(c)];
-                        const int a = std::max(q.x0, x0) - x0, e = std::min(q.x1, x1 - 1) - x0;
-                        if (y >= q.y0 && y <= q.y1 && a <= e) m |= ((2u << e) - 1) & ~((1u << a) - 1);
+                        int a = std::max(q.x0, x0) - x0, e = std::min(q.x1, x1 - 1) - x0;
+                        if (y < q.y0 || y > q.y1 || a > e) continue;
+                        // The outline's rows count from the bottom; pixel x's centre is x + 1/2.
+                        double xa, xb;
+                        if (!outlines[static_cast<size_t>(c)].row_span(st.height - y - 0.5, 1.0, &xa, &xb)) continue;
+                        a = std::max(a, static_cast<int>(std::ceil(std::max(xa - 0.5, x0 - 1.0))) - x0);
+                        e = std::min(e, static_cast<int>(std::floor(std::min(xb - 0.5, static_cast<double>(x1)))) - x0);
+                        if (a <= e) m |= ((2u << e) - 1) & ~((1u << a) - 1);
                     }
                     in_row[y - y0] = m;
                 }

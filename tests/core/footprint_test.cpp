@@ -2,7 +2,8 @@
 // backend draws instead of a full-viewport quad, and the outlines they are made of. Every pixel whose ray meets a box must lie in exactly one rectangle
 // (a missed pixel would be a hole in the picture, a pixel in two would be blended twice),
 // and pixels far from every box must be left out (the point of it). Pure arithmetic: the
-// pictures themselves are compared with the CPU backend's in agreement_test.cpp.
+// pictures themselves are compared with the CPU backend's in agreement_test.cpp. The CPU
+// backend traces the pixels of the outlines' row spans, checked against contains() here.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -77,6 +78,17 @@ double check(const Case& c, int w, int h) {
                         << "pixel " << x << "," << y << " sees box " << b << " outside its outline";
                 }
                 outside += !outlines[b].contains(x + 0.5, y + 0.5, 1.0);
+                // The CPU backend's row spans hold the same pixels as contains() (up to rounding
+                // at the span's ends).
+                double xa = 0, xb = -1;
+                const bool row = outlines[b].row_span(y + 0.5, 1.0, &xa, &xb);
+                if (outlines[b].contains(x + 0.5, y + 0.5, 1.0)) {
+                    EXPECT_TRUE(row && x + 0.5 >= xa - 1e-9 && x + 0.5 <= xb + 1e-9)
+                        << "pixel " << x << "," << y << " is in outline " << b << " but not in its row's span";
+                } else if (row && x + 0.5 > xa + 1e-9 && x + 0.5 < xb - 1e-9) {
+                    ADD_FAILURE() << "pixel " << x << "," << y << " is in the row span of outline " << b
+                                  << " but outside the outline";
+                }
             }
             if (any) {
                 ++hit;
