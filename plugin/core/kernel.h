@@ -161,8 +161,8 @@ struct PacketVolume {
     int vol = 0;               // index into Packet::vols
     int64_t kb = 0, ke = -1;   // the volume's first and last sample on the ray (partial steps)
     float len_b = 0, len_e = 0;
-    double p[3] = {0, 0, 0};     // index position of sample kb
-    double step[3] = {0, 0, 0};  // index step per sample
+    float p[3] = {0, 0, 0};     // index position of sample kb
+    float step[3] = {0, 0, 0};  // index step per sample
 };
 // Samples k0..k1 of a lane's ray, with the volumes of set `bits` (bit j: Packet::vols[j]).
 struct PacketStretch {

@@ -859,8 +859,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             const PacketVolume& q = p.on[static_cast<size_t>(i)];
             float* f = F + static_cast<size_t>(q.vol) * 8 * M + l;
             for (int c = 0; c < 3; ++c) {
-                f[c * M] = static_cast<float>(q.p[c]);
-                f[(3 + c) * M] = static_cast<float>(q.step[c]);
+                f[c * M] = q.p[c];
+                f[(3 + c) * M] = q.step[c];
             }
             f[6 * M] = q.len_b;
             f[7 * M] = q.len_e;

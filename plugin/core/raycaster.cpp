@@ -878,7 +878,7 @@ struct alignas(128) Tracer {
 
     Tracer(const std::vector<VolumeSetup>& v, const RenderSettings& s)
         : vs(v), st(s), slots(s.subspace_length),
-          tau_stop(s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination)) {}
+          tau_stop(s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination)), in_packet(v.size(), -1) {}
 
     // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
     // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
@@ -1408,10 +1408,7 @@ struct alignas(128) Tracer {
     // (once: pieces of one volume share its ray).
     int add_lane_volume(const Active& a, int l) {
         int vol = packet_volume(a.v);
-        if (vol < 0) {
-            vol = static_cast<int>(packet.vols.size());
-            packet.vols.push_back(a.v);
-        }
+        if (vol < 0) vol = add_packet_volume(a.v);
         for (int j = packet.on_first[l]; j < static_cast<int>(packet.on.size()); ++j)
             if (packet.on[static_cast<size_t>(j)].vol == vol) return vol;
         kernel::PacketVolume q;
@@ -1420,16 +1417,20 @@ struct alignas(128) Tracer {
         q.ke = a.iv.k_end;
         q.len_b = a.len_b;
         q.len_e = a.len_e;
-        for (int c = 0; c < 3; ++c) q.p[c] = a.p0[c], q.step[c] = a.step[c];
+        for (int c = 0; c < 3; ++c) q.p[c] = static_cast<float>(a.p0[c]), q.step[c] = static_cast<float>(a.step[c]);
         packet.on.push_back(q);
         return vol;
     }
 
-    // Index of volume v in the packet, or -1.
-    int packet_volume(const VolumeSetup* v) const {
-        for (size_t j = 0; j < packet.vols.size(); ++j)
-            if (packet.vols[j] == v) return static_cast<int>(j);
-        return -1;
+    // Index of volume v in the packet, or -1: looked up by v's place in vs (a search of the
+    // packet's volumes per lane was a tenth of this loop's time at two cubes 50% overlapping).
+    std::vector<int> in_packet;  // per volume of vs: its index in the packet, or -1
+    int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs.data())]; }
+    int add_packet_volume(const VolumeSetup* v) {
+        const int j = static_cast<int>(packet.vols.size());
+        packet.vols.push_back(v);
+        in_packet[static_cast<size_t>(v - vs.data())] = j;
+        return j;
     }
 
     // Whether the packet can take a lane with its samples in [lo, hi] (the packet's range
@@ -1467,6 +1468,7 @@ struct alignas(128) Tracer {
             }
             write_pixel(packet.acc[l], packet.opacity[l], lane_out[l]);
         }
+        for (const VolumeSetup* v : packet.vols) in_packet[static_cast<size_t>(v - vs.data())] = -1;
         packet.clear();
         packet_lo = std::numeric_limits<int64_t>::max();
         packet_hi = std::numeric_limits<int64_t>::min();
@@ -1538,14 +1540,15 @@ struct alignas(128) Tracer {
         for (int i = 0; i < nh; ++i) {
             const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
             if (vol[i] == static_cast<int>(packet.vols.size()))
-                packet.vols.push_back(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
+                add_packet_volume(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
             kernel::PacketVolume& q = packet.on.emplace_back();
             q.vol = vol[i];
             q.kb = kb[i];
             q.ke = ke[i];
             q.len_b = static_cast<float>(B.len_b[l]);
             q.len_e = static_cast<float>(B.len_e[l]);
-            for (int c = 0; c < 3; ++c) q.p[c] = B.p0[c][l], q.step[c] = B.d[c][l] * block.ds;
+            for (int c = 0; c < 3; ++c)
+                q.p[c] = static_cast<float>(B.p0[c][l]), q.step[c] = static_cast<float>(B.d[c][l] * block.ds);
             stats.samples_inside += static_cast<uint64_t>(ke[i] - kb[i] + 1);
         }
         const uint32_t bits[2] = {uint32_t{1} << vol[0], uint32_t{1} << vol[1 % nh]};
