@@ -66,6 +66,42 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
     EXPECT_NE(r.table().find("cpu/multi"), std::string::npos);
 }
 
+TEST(Bench, TheTableSaysWhichTargetsAreMissedAndByHowMuch) {
+    // One placement (2 cubes touching) whose figures miss every target of issue 5, and one
+    // (2 cubes 8 apart) that meets them all: each miss is listed with its shortfall, nothing of
+    // the second is.
+    BenchReport r;
+    auto row = [&](double gap, const char* backend, double fps) {
+        BenchRow b;
+        b.experiment = "distance";
+        b.count = 2;
+        b.gap = gap;
+        b.backend = backend;
+        b.fps = fps;
+        b.median_ms = 1e3 / fps;
+        return b;
+    };
+    BenchRow c = row(0, "mvr-cpu", 10);  // 100 ms
+    c.floor_ms = 25;                     // 4x the floor: 33% over 3x
+    c.overshoot = 1.21;                  // 10% over 1.1x
+    r.rows = {c, row(0, "mvr-gl", 1.5), row(0, "vtk-multivolume", 0.2), row(0, "vtk-separate", 6.25)};
+    BenchRow g = row(8, "mvr-cpu", 1000);
+    g.floor_ms = 0.5;
+    g.overshoot = 1.0;
+    for (const BenchRow& b : {g, row(8, "mvr-gl", 200), row(8, "vtk-multivolume", 0.2), row(8, "vtk-separate", 100)})
+        r.rows.push_back(b);
+    const std::string t = r.table();
+    EXPECT_NE(t.find("targets NOT met (6)"), std::string::npos) << t;
+    for (const char* line : {"2 cubes gap 0.00: cpu/vtk-multi 50.0x < 100x (50% short)",
+                             "2 cubes gap 0.00: cpu/vtk-separate 1.60x < 2x (20% short)",
+                             "2 cubes gap 0.00: frame 4.00x the floor > 3x (33% over)",
+                             "2 cubes gap 0.00: gl/vtk-multi 7.5x < 20x (62% short)",
+                             "2 cubes gap 0.00: gl/vtk-separate 0.24x < 0.8x (70% short)",
+                             "2 cubes gap 0.00: 1.21x the samples needed > 1.1x (10% over)"})
+        EXPECT_NE(t.find(line), std::string::npos) << line << "\n" << t;
+    EXPECT_EQ(t.find("gap 8.00:"), std::string::npos) << t;
+}
+
 #include "ui/bench/error_vs_time.h"
 
 TEST(ErrorVsTime, ParetoFront) {

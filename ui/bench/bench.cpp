@@ -398,11 +398,13 @@ std::string BenchReport::table() const {
             miss(w);
         }
         if (vs && vs->correct && rs < 2) {
-            std::snprintf(w, sizeof w, "%d cubes gap %.2f: cpu/vtk-separate %.2fx < 2x", key.first, key.second, rs);
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: cpu/vtk-separate %.2fx < 2x (%.0f%% short)", key.first, key.second, rs,
+                          100 * (1 - rs / 2));
             miss(w);
         }
         if (fl > 3) {
-            std::snprintf(w, sizeof w, "%d cubes gap %.2f: frame %.2fx the floor > 3x", key.first, key.second, fl);
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: frame %.2fx the floor > 3x (%.0f%% over)", key.first, key.second, fl,
+                          100 * (fl / 3 - 1));
             miss(w);
         }
         // GL (issue 5): 10x multi at 50% overlap, 20x touching, 50x at gaps >= 2; 0.8x separate.
@@ -414,11 +416,13 @@ std::string BenchReport::table() const {
             }
         }
         if (gl && vs && vs->correct && gs < 0.8) {
-            std::snprintf(w, sizeof w, "%d cubes gap %.2f: gl/vtk-separate %.2fx < 0.8x", key.first, key.second, gs);
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: gl/vtk-separate %.2fx < 0.8x (%.0f%% short)", key.first, key.second, gs,
+                          100 * (1 - gs / 0.8));
             miss(w);
         }
         if (c->overshoot > 1.1) {
-            std::snprintf(w, sizeof w, "%d cubes gap %.2f: %.2fx the samples needed > 1.1x", key.first, key.second, c->overshoot);
+            std::snprintf(w, sizeof w, "%d cubes gap %.2f: %.2fx the samples needed > 1.1x (%.0f%% over)", key.first, key.second,
+                          c->overshoot, 100 * (c->overshoot / 1.1 - 1));
             miss(w);
         }
     }
