@@ -40,7 +40,7 @@ struct Lut {
     float tau(int i) const { return e[i * kStride + 5]; }
 };
 
-// A grid as the vector sampler reads it, derived once per frame (set_simd_grid), not at every
+// A grid as the vector sampler reads it, derived once per frame (simd_grid), not at every
 // step: per axis the largest index (as float for clamping positions, as int for nearest
 // sampling) and the largest first corner of a cell (0 along an axis of one voxel); the
 // strides in elements, and the offsets of a cell's next row and slice (0 along such an axis).

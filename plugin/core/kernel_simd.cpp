@@ -900,8 +900,9 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
     VI kstop = hn::Zero(di), vterm = hn::Zero(di);
     // The samples taken, counted per lane (a vector subtraction a step, where a count of the
-    // mask's bits and a store took four instructions) and summed every 2^20 steps (a lane
-    // takes at most kMaxPacketVolumes a step, so the count stays far below 2^31) and at the end.
+    // mask's bits and a store took four instructions) and summed every 2^20 steps, in the
+    // colour's every-16-steps branch (a lane takes at most kMaxPacketVolumes a step, so the
+    // count stays far below 2^31), and at the end.
     VI vtaken = hn::Zero(di);
     uint64_t slots = 0;
     auto flush_taken = [&] {
@@ -913,7 +914,6 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     for (int step = 1;; ++step) {
         const auto alive = hn::RebindMask(df, hn::Ne(vlive, hn::Zero(di)));
         if (hn::AllFalse(df, alive)) break;
-        if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
         // One volume per lane: its premultiplied colour and depth (q*); where several meet,
         // the slot of the sample array (s*), as in the per-ray path's run_impl.
         VF qr = zero, qg = zero, qb = zero, qt = zero;
@@ -981,6 +981,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         if ((step & 15) == 0) {
             ar = hn::Add(ar, part_r), ag = hn::Add(ag, part_g), ab = hn::Add(ab, part_b);
             part_r = part_g = part_b = zero;
+            if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
         }
         const VF y = hn::Sub(qt, tc);
         const VF t = hn::Add(ts, y);

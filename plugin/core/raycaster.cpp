@@ -1918,10 +1918,13 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                         int a = std::max(q.x0, x0) - x0, e = std::min(q.x1, x1 - 1) - x0;
                         if (y < q.y0 || y > q.y1 || a > e) continue;
                         // The outline's rows count from the bottom; pixel x's centre is x + 1/2.
+                        // The span's ends are clamped to the tile before they become ints (a
+                        // corner near the camera's plane projects far off screen).
                         double xa, xb;
                         if (!outlines[static_cast<size_t>(c)].row_span(st.height - y - 0.5, 1.0, &xa, &xb)) continue;
-                        a = std::max(a, static_cast<int>(std::ceil(std::max(xa - 0.5, x0 - 1.0))) - x0);
-                        e = std::min(e, static_cast<int>(std::floor(std::min(xb - 0.5, static_cast<double>(x1)))) - x0);
+                        const double lo_x = x0 - 1.0, hi_x = x1;
+                        a = std::max(a, static_cast<int>(std::ceil(std::clamp(xa - 0.5, lo_x, hi_x))) - x0);
+                        e = std::min(e, static_cast<int>(std::floor(std::clamp(xb - 0.5, lo_x, hi_x))) - x0);
                         if (a <= e) m |= ((2u << e) - 1) & ~((1u << a) - 1);
                     }
                     in_row[y - y0] = m;
