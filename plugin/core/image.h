@@ -10,14 +10,38 @@
 
 namespace mvr {
 
-// An allocator whose elements are default-initialised: a vector resized with it leaves
-// floats unwritten (Image's kUninitialised), where std::allocator would zero them. Its
-// blocks start on a cache line (64 bytes): the CPU backend's threads write the pixels of
-// neighbouring 16-pixel tiles (256 bytes a row), and with malloc's 16-byte alignment each
-// tile row shared a cache line with the next tile's, which another thread was writing.
+// An allocator whose blocks start on a cache line (64 bytes) and fill whole lines: nothing
+// else shares a line with them. For what the CPU backend's threads write while the others
+// read or write next to it: its per-thread scratch (packets, box tests, lane lists), which
+// malloc put on the lines of other small blocks (the other thread's scratch, the frame's
+// tile lists); at three cubes 8 apart the tile loop and the slab tests took twice their
+// one-thread time on two threads.
 template <typename T>
-struct DefaultInitAllocator : std::allocator<T> {
-    static constexpr std::align_val_t kAlign{64};
+struct LineAllocator : std::allocator<T> {
+    static constexpr size_t kLine = 64;
+    template <typename U>
+    struct rebind {
+        using other = LineAllocator<U>;
+    };
+    LineAllocator() = default;
+    template <typename U>
+    LineAllocator(const LineAllocator<U>&) {}
+    T* allocate(size_t n) {
+        const size_t bytes = (n * sizeof(T) + kLine - 1) / kLine * kLine;
+        return static_cast<T*>(::operator new(bytes, std::align_val_t{kLine}));
+    }
+    void deallocate(T* p, size_t) noexcept { ::operator delete(p, std::align_val_t{kLine}); }
+};
+template <typename T>
+using LineVector = std::vector<T, LineAllocator<T>>;
+
+// A LineAllocator whose elements are default-initialised: a vector resized with it leaves
+// floats unwritten (Image's kUninitialised), where std::allocator would zero them. The CPU
+// backend's threads write the pixels of neighbouring 16-pixel tiles (256 bytes a row), and
+// with malloc's 16-byte alignment each tile row shared a cache line with the next tile's,
+// which another thread was writing.
+template <typename T>
+struct DefaultInitAllocator : LineAllocator<T> {
     template <typename U>
     struct rebind {
         using other = DefaultInitAllocator<U>;
@@ -25,8 +49,6 @@ struct DefaultInitAllocator : std::allocator<T> {
     DefaultInitAllocator() = default;
     template <typename U>
     DefaultInitAllocator(const DefaultInitAllocator<U>&) {}
-    T* allocate(size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), kAlign)); }
-    void deallocate(T* p, size_t) noexcept { ::operator delete(p, kAlign); }
     template <typename U>
     void construct(U* p) {
         ::new (static_cast<void*>(p)) U;

@@ -113,7 +113,7 @@ struct Run {
 // Padded so that vector code may load and store whole vectors past the used slots.
 struct Slots {
     static constexpr int kPad = 64;
-    std::vector<float> r, g, b, w, t;
+    LineVector<float> r, g, b, w, t;  // (a thread's own lines: image.h)
     explicit Slots(int K)
         : r(K + kPad, 0.f), g(K + kPad, 0.f), b(K + kPad, 0.f), w(K + kPad, 0.f), t(K + kPad, 0.f) {}
     void reset(int n);
@@ -170,10 +170,10 @@ struct PacketStretch {
     uint32_t bits = 0;
 };
 struct Packet {
-    std::vector<const VolumeSetup*> vols;  // the packet's volumes: one voxel type, all with
+    LineVector<const VolumeSetup*> vols;  // the packet's volumes: one voxel type, all with
                                            // or all without a mask, v.simd, v.seg == 0
-    std::vector<PacketVolume> on;          // lane l's volumes: [on_first[l], on_first[l + 1])
-    std::vector<PacketStretch> stretches;  // lane l's, sorted: [first[l], first[l + 1])
+    LineVector<PacketVolume> on;          // lane l's volumes: [on_first[l], on_first[l + 1])
+    LineVector<PacketStretch> stretches;  // lane l's, sorted: [first[l], first[l + 1])
     int on_first[kMaxPacket + 1] = {};
     int first[kMaxPacket + 1] = {};
     int lanes = 0;
@@ -188,8 +188,10 @@ struct Packet {
     uint64_t lane_slots = 0;  // vector lanes the classifications ran (taken / lane_slots: use)
     uint64_t overlap_steps = 0;  // lane steps where several volumes met
     uint64_t jumped = 0;         // empty samples jumped over between stretches
-    std::vector<float> scratch_f;  // the kernel's per-volume lane arrays
-    std::vector<int32_t> scratch_i;
+    // The kernel's per-volume lane arrays. The packet's vectors are a thread's scratch, on
+    // cache lines of their own (LineVector, image.h).
+    LineVector<float> scratch_f;
+    LineVector<int32_t> scratch_i;
     void clear() {
         vols.clear();
         on.clear();

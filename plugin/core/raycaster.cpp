@@ -871,7 +871,8 @@ struct alignas(128) Tracer {
     const std::vector<VolumeSetup>& vs;
     const RenderSettings& st;
     Slots slots;
-    std::vector<Active> act;
+    // A thread's scratch vectors are LineVectors (image.h): on cache lines of their own.
+    LineVector<Active> act;
     RenderStats stats;
 
     const double tau_stop;  // -ln(1 - termination): a ray stops at this optical depth
@@ -1059,12 +1060,12 @@ struct alignas(128) Tracer {
         float m0 = 1;
         double sig0 = 0, c0[3] = {0, 0, 0};
     };
-    std::vector<AdVol> on;
+    LineVector<AdVol> on;
     struct Pt {
         float s = 0, m = 1;
         double sig = 0, c[3] = {0, 0, 0};
     };
-    std::vector<Pt> pm, p1;  // the mid and end points of the current step, per active volume
+    LineVector<Pt> pm, p1;  // the mid and end points of the current step, per active volume
 
     void ad_eval(const AdVol& w, double t, float* sval, float* mval, double* sig, double c[3]) const {
         const VolumeSetup& v = *w.a->v;
@@ -1350,7 +1351,7 @@ struct alignas(128) Tracer {
     // set of pieces present). False when the ray takes the per-ray path instead: its samples
     // lie too far from the packet's for 32-bit lane indices, or the packet would hold more
     // than kMaxPacketVolumes volumes.
-    std::vector<int64_t> ends;
+    LineVector<int64_t> ends;
     bool add_lane(float out[4]) {
         int64_t lo = packet_lo, hi = packet_hi;
         size_t nvols = packet.vols.size();
@@ -1424,7 +1425,7 @@ struct alignas(128) Tracer {
 
     // Index of volume v in the packet, or -1: looked up by v's place in vs (a search of the
     // packet's volumes per lane was a tenth of this loop's time at two cubes 50% overlapping).
-    std::vector<int> in_packet;  // per volume of vs: its index in the packet, or -1
+    LineVector<int> in_packet;  // per volume of vs: its index in the packet, or -1
     int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs.data())]; }
     int add_packet_volume(const VolumeSetup* v) {
         const int j = static_cast<int>(packet.vols.size());
@@ -1481,7 +1482,7 @@ struct alignas(128) Tracer {
     // (finish_packet).
     kernel::RayBlock block;
     float* block_out[kernel::kMaxPacket] = {};
-    std::vector<kernel::BoxRays> boxes;
+    LineVector<kernel::BoxRays> boxes;
     void trace_block(const std::vector<int>& cand) {
         if (block.n == 0) return;
         if (boxes.size() < cand.size()) boxes.resize(cand.size());
