@@ -864,22 +864,36 @@ void write_pixel(const kernel::RayAcc& acc, float out[4]) {
     write_pixel(acc, static_cast<float>(-std::expm1(-acc.tau)), out);
 }
 
-// A thread's tracer, alone on its cache lines (the tracers of a frame sit side by side in a
-// vector, and each writes its statistics and packet state per ray: sharing a line with the
-// next one's cost 5-10% of a small frame on two threads).
+// A thread's tracer, alone on its cache lines (each writes its statistics and packet state
+// per ray: sharing a line with the other thread's cost 5-10% of a small frame on two threads).
+// Kept between frames in the FrameBuffer (begin_frame starts one), so that its vectors keep
+// their capacity and stay in memory that its thread allocated: when a frame's tracers were
+// new ones, their vectors grew again in every frame, and the caller's thread freed what the
+// worker's had allocated (glibc's free into another thread's arena).
 struct alignas(128) Tracer {
-    const std::vector<VolumeSetup>& vs;
-    const RenderSettings& st;
-    Slots slots;
+    // The frame's volumes and settings (begin_frame).
+    const std::vector<VolumeSetup>* vs_ = nullptr;
+    const RenderSettings* st_ = nullptr;
+    Slots slots{1};
     // A thread's scratch vectors are LineVectors (image.h): on cache lines of their own.
     LineVector<Active> act;
     RenderStats stats;
 
-    const double tau_stop;  // -ln(1 - termination): a ray stops at this optical depth
+    double tau_stop = INFINITY;  // -ln(1 - termination): a ray stops at this optical depth
 
-    Tracer(const std::vector<VolumeSetup>& v, const RenderSettings& s)
-        : vs(v), st(s), slots(s.subspace_length),
-          tau_stop(s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination)), in_packet(v.size(), -1) {}
+    // Starts a frame: its volumes and settings, statistics from zero; the buffers are kept.
+    void begin_frame(const std::vector<VolumeSetup>& v, const RenderSettings& s) {
+        vs_ = &v;
+        st_ = &s;
+        if (slots.r.size() != static_cast<size_t>(s.subspace_length + Slots::kPad)) slots = Slots(s.subspace_length);
+        stats = RenderStats{};
+        tau_stop = s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination);
+        in_packet.assign(v.size(), -1);
+        packet.clear();
+        packet_lo = std::numeric_limits<int64_t>::max();
+        packet_hi = std::numeric_limits<int64_t>::min();
+        block.n = 0;
+    }
 
     // nx, ny: the pixel's normalised coordinates (RayGenerator's), t_max: depth limit.
     // cand: the volumes (indices into vs) whose projected rectangle covers this pixel's tile.
@@ -891,10 +905,10 @@ struct alignas(128) Tracer {
     // The ray's pieces in act: each candidate volume's sample range on the ray, cut to the
     // stretches through visible bricks. False when the ray meets no volume.
     bool collect(double nx, double ny, double t_max, const std::vector<int>& cand) {
-        const double ds = st.sample_distance;
+        const double ds = st_->sample_distance;
         act.clear();
         for (int ci : cand) {
-            const VolumeSetup& v = vs[static_cast<size_t>(ci)];
+            const VolumeSetup& v = (*vs_)[static_cast<size_t>(ci)];
             // The ray in this volume's index space from the precomputed bases (the same ray
             // RayGenerator gives, without a matrix product per pixel).
             Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
@@ -915,7 +929,7 @@ struct alignas(128) Tracer {
     // partial segment lengths of its first and last sample.
     void add_piece(const VolumeSetup& v, const RayInterval& iv, const Vec3& o, const Vec3& d, double len_b,
                    double len_e) {
-        const double ds = st.sample_distance;
+        const double ds = st_->sample_distance;
         // Built in place (a copy of a stack temporary stalled on store forwarding).
         Active& a = act.emplace_back();
         a.v = &v;
@@ -940,12 +954,12 @@ struct alignas(128) Tracer {
     void march(float out[4]) {
         int64_t kmin = std::numeric_limits<int64_t>::max(), kmax = std::numeric_limits<int64_t>::min();
         for (const auto& a : act) kmin = std::min(kmin, a.b0), kmax = std::max(kmax, a.b1);
-        if (st.integrator == Integrator::Adaptive) {
+        if (st_->integrator == Integrator::Adaptive) {
             trace_adaptive(out);
             return;
         }
-        const int K = st.subspace_length;
-        const float term = static_cast<float>(st.termination);
+        const int K = st_->subspace_length;
+        const float term = static_cast<float>(st_->termination);
         kernel::RayAcc acc;
         acc.tau_stop = tau_stop;
         int64_t s0 = kmin;
@@ -1009,7 +1023,7 @@ struct alignas(128) Tracer {
             for (const auto& a : act) {
                 if (a.b1 < s0 || a.b0 > s1) continue;
                 Run r = make_run(a, std::max(a.b0, s0), std::min(a.b1, s1), s0);
-                kernel::sample_run(*a.v, r, slots, st.overlap);
+                kernel::sample_run(*a.v, r, slots, st_->overlap);
                 stats.samples += static_cast<uint64_t>(r.n);
                 ++nvol;
             }
@@ -1017,7 +1031,7 @@ struct alignas(128) Tracer {
             if (nvol == 1) ++stats.single_volume_subspaces;
             const int n = static_cast<int>(std::min<int64_t>(s1 - s0 + 1, kmax - s0 + 1));
             const double tau_before = acc.tau;
-            int done = kernel::composite(slots, n, acc, st.overlap);
+            int done = kernel::composite(slots, n, acc, st_->overlap);
             if (done >= 0) {
                 ++stats.terminated;
                 k_stop = s0 + done;
@@ -1069,7 +1083,7 @@ struct alignas(128) Tracer {
 
     void ad_eval(const AdVol& w, double t, float* sval, float* mval, double* sig, double c[3]) const {
         const VolumeSetup& v = *w.a->v;
-        const double q = t / st.sample_distance - w.k_base;
+        const double q = t / st_->sample_distance - w.k_base;
         const float x = static_cast<float>(w.a->p0[0] + q * w.a->step[0]);
         const float y = static_cast<float>(w.a->p0[1] + q * w.a->step[1]);
         const float z = static_cast<float>(w.a->p0[2] + q * w.a->step[2]);
@@ -1088,7 +1102,7 @@ struct alignas(128) Tracer {
         const double f = li - i0;
         auto lerp = [&](float p, float q) { return p + f * (static_cast<double>(q) - p); };
         const double a = lerp(L.opacity(i0), L.opacity(i1)) * std::min(m, 1.0f);
-        const double sig_cap = kTauMax / st.sample_distance;
+        const double sig_cap = kTauMax / st_->sample_distance;
         *sig = a >= 1.0 ? sig_cap : std::min(sig_cap, -std::log1p(-a) * v.inv_unit);
         c[0] = lerp(L.r(i0), L.r(i1)), c[1] = lerp(L.g(i0), L.g(i1)), c[2] = lerp(L.b(i0), L.b(i1));
     }
@@ -1115,8 +1129,8 @@ struct alignas(128) Tracer {
     }
 
     void trace_adaptive(float out[4]) {
-        const double ds = st.sample_distance;
-        const double tol = std::max(1e-9, st.tolerance);
+        const double ds = st_->sample_distance;
+        const double tol = std::max(1e-9, st_->tolerance);
         kernel::RayAcc acc;
         acc.tau_stop = tau_stop;
         // Stretches: the sorted ends of every piece.
@@ -1426,11 +1440,11 @@ struct alignas(128) Tracer {
     // Index of volume v in the packet, or -1: looked up by v's place in vs (a search of the
     // packet's volumes per lane was a tenth of this loop's time at two cubes 50% overlapping).
     LineVector<int> in_packet;  // per volume of vs: its index in the packet, or -1
-    int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs.data())]; }
+    int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs_->data())]; }
     int add_packet_volume(const VolumeSetup* v) {
         const int j = static_cast<int>(packet.vols.size());
         packet.vols.push_back(v);
-        in_packet[static_cast<size_t>(v - vs.data())] = j;
+        in_packet[static_cast<size_t>(v - vs_->data())] = j;
         return j;
     }
 
@@ -1448,7 +1462,7 @@ struct alignas(128) Tracer {
     void finish_packet() {
         if (packet.lanes == 0) return;
         packet.tau_stop = tau_stop;
-        packet.mode = st.overlap;
+        packet.mode = st_->overlap;
         kernel::trace_packet_simd(packet);
         stats.samples += packet.taken;
         stats.packet_samples += packet.taken;
@@ -1469,7 +1483,7 @@ struct alignas(128) Tracer {
             }
             write_pixel(packet.acc[l], packet.opacity[l], lane_out[l]);
         }
-        for (const VolumeSetup* v : packet.vols) in_packet[static_cast<size_t>(v - vs.data())] = -1;
+        for (const VolumeSetup* v : packet.vols) in_packet[static_cast<size_t>(v - vs_->data())] = -1;
         packet.clear();
         packet_lo = std::numeric_limits<int64_t>::max();
         packet_hi = std::numeric_limits<int64_t>::min();
@@ -1486,7 +1500,7 @@ struct alignas(128) Tracer {
     void trace_block(const std::vector<int>& cand) {
         if (block.n == 0) return;
         if (boxes.size() < cand.size()) boxes.resize(cand.size());
-        for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd(vs[static_cast<size_t>(cand[c])], block, boxes[c]);
+        for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd((*vs_)[static_cast<size_t>(cand[c])], block, boxes[c]);
         for (int l = 0; l < block.n; ++l) {
             if (packet.lanes == block.n_max) finish_packet();
             if (simple_lane(cand, l)) continue;
@@ -1499,7 +1513,7 @@ struct alignas(128) Tracer {
                 iv.t_out = B.t_out[l];
                 iv.k_begin = static_cast<int64_t>(B.kb[l]);
                 iv.k_end = static_cast<int64_t>(B.ke[l]);
-                add_piece(vs[static_cast<size_t>(cand[c])], iv, {B.o[0][l], B.o[1][l], B.o[2][l]},
+                add_piece((*vs_)[static_cast<size_t>(cand[c])], iv, {B.o[0][l], B.o[1][l], B.o[2][l]},
                           {B.d[0][l], B.d[1][l], B.d[2][l]}, B.len_b[l], B.len_e[l]);
             }
             if (act.empty()) continue;
@@ -1518,7 +1532,7 @@ struct alignas(128) Tracer {
         for (size_t c = 0; c < cand.size(); ++c) {
             const kernel::BoxRays& B = boxes[c];
             if (B.ke[l] < B.kb[l]) continue;
-            if (nh == 2 || vs[static_cast<size_t>(cand[c])].skip) return false;
+            if (nh == 2 || (*vs_)[static_cast<size_t>(cand[c])].skip) return false;
             hit[nh++] = static_cast<int>(c);
         }
         if (nh == 0) return true;
@@ -1534,14 +1548,14 @@ struct alignas(128) Tracer {
             ke[i] = static_cast<int64_t>(B.ke[l]);
             lo = std::min(lo, kb[i]);
             hi = std::max(hi, ke[i]);
-            vol[i] = packet_volume(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
+            vol[i] = packet_volume(&(*vs_)[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
             if (vol[i] < 0) vol[i] = static_cast<int>(nvols++);
         }
         if (!fits(lo, hi, nvols)) return false;
         for (int i = 0; i < nh; ++i) {
             const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
             if (vol[i] == static_cast<int>(packet.vols.size()))
-                add_packet_volume(&vs[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
+                add_packet_volume(&(*vs_)[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
             kernel::PacketVolume& q = packet.on.emplace_back();
             q.vol = vol[i];
             q.kb = kb[i];
@@ -1791,6 +1805,14 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
 
 }  // namespace
 
+struct FrameBuffer::Scratch {
+    std::vector<std::unique_ptr<Tracer>> tracers;  // one per thread of the last frames
+};
+FrameBuffer::FrameBuffer() = default;
+FrameBuffer::~FrameBuffer() = default;
+FrameBuffer::FrameBuffer(FrameBuffer&&) noexcept = default;
+FrameBuffer& FrameBuffer::operator=(FrameBuffer&&) noexcept = default;
+
 Image FrameBuffer::take() {
     drawn_.clear();
     return std::move(image_);
@@ -1822,12 +1844,15 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         fb.drawn_.assign(static_cast<size_t>(tw) * th, 1);  // unknown contents
     }
     int threads = thread_count(st.threads);
-    std::vector<Tracer> tracers;
-    tracers.reserve(threads);
+    if (!fb.scratch_) fb.scratch_ = std::make_unique<FrameBuffer::Scratch>();
+    std::vector<std::unique_ptr<Tracer>>& kept = fb.scratch_->tracers;
+    while (static_cast<int>(kept.size()) < threads) kept.push_back(std::make_unique<Tracer>());
+    std::vector<Tracer*> tracers;
     for (int i = 0; i < threads; ++i) {
-        tracers.emplace_back(vs, st);
+        tracers.push_back(kept[static_cast<size_t>(i)].get());
+        tracers.back()->begin_frame(vs, st);
         // The camera's rays, for both paths (worldlen, box_rays_simd).
-        kernel::RayBlock& b = tracers.back().block;
+        kernel::RayBlock& b = tracers.back()->block;
         b.rr = dot(fr.right, fr.right);
         b.uu = dot(fr.up, fr.up);
         b.perspective = !fr.parallel;
@@ -1905,7 +1930,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                     return;
                 }
                 uint64_t n = 0;
-                Tracer& tr = tracers[static_cast<size_t>(id)];
+                Tracer& tr = *tracers[static_cast<size_t>(id)];
                 // The tile's normalised pixel coordinates, and its pixels inside some candidate's
                 // rectangle (bit x - x0 of row y - y0).
                 double nxs[kTile], nys[kTile];
@@ -1969,7 +1994,8 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     }
     if (stats) {
         *stats = RenderStats{};
-        for (const auto& t : tracers) {
+        for (const Tracer* tp : tracers) {
+            const Tracer& t = *tp;
             stats->rays += t.stats.rays;
             stats->samples += t.stats.samples;
             stats->samples_needed += t.stats.samples_needed;

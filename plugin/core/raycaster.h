@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -110,8 +111,14 @@ Image render_cpu(const std::vector<RenderVolume>& volumes, const Camera& camera,
 // and clears only those of the previous frame's that it no longer touches, instead of
 // writing all 4 MB of a 512 x 512 float image every frame (a fifth to a third of the frame
 // of a small scene). The image is the renderer's: read it, don't write it.
+// It also keeps the threads' scratch (packets, lane lists) between frames, in memory each
+// thread allocated itself: one render at a time per FrameBuffer.
 class FrameBuffer {
 public:
+    FrameBuffer();
+    ~FrameBuffer();
+    FrameBuffer(FrameBuffer&&) noexcept;
+    FrameBuffer& operator=(FrameBuffer&&) noexcept;
     const Image& image() const { return image_; }
     // The image, moved out; the next frame starts from an unknown image again.
     Image take();
@@ -122,6 +129,8 @@ private:
                                    const RenderProgress&);
     Image image_;
     std::vector<uint8_t> drawn_;  // per tile: 1 where a pixel may be non-zero
+    struct Scratch;               // the threads' tracers (raycaster.cpp)
+    std::unique_ptr<Scratch> scratch_;
 };
 
 // The same render into `fb`: the pixels equal render_cpu's; returns fb.image().

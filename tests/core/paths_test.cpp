@@ -441,6 +441,56 @@ TEST(Paths, FrameBufferGivesEachFramesOwnPicture) {
     EXPECT_TRUE(fb.image().rgba.empty());
 }
 
+TEST(Paths, FrameBufferKeepsNothingOfTheLastFramesSettings) {
+    // The kept image also keeps the threads' tracers between frames: a frame after one with
+    // other volumes, another K, termination, overlap mode, path or thread count must give the
+    // pixels and the counts of a render with fresh tracers.
+    CubesDesc d;
+    d.count = 3;
+    d.size = 64;  // rays longer than K = 100 samples
+    d.gap = -0.3;
+    CubesScene cs = make_cubes(d);
+    FrameBuffer fb;
+    struct Step {
+        int volumes, k, threads;
+        double termination;
+        OverlapMode overlap;
+        bool sample_array;
+    };
+    const Step steps[] = {{3, 40, 2, 0.99, OverlapMode::Extinction, false},
+                          {1, 40, 2, 0.99, OverlapMode::Extinction, false},
+                          {3, 7, 1, 0.5, OverlapMode::Sequential, true},
+                          {2, 100, 3, 1.0, OverlapMode::Weighted, true},
+                          {2, 100, 3, 1.0, OverlapMode::Weighted, false},
+                          {3, 12, 2, 0.9, OverlapMode::Extinction, true},
+                          {3, 40, 2, 0.99, OverlapMode::Extinction, false}};
+    CameraDesc cd;
+    cd.azimuth = 30;
+    cd.elevation = 20;
+    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    for (const Step& s : steps) {
+        RenderSettings st;
+        st.width = st.height = 80;
+        st.subspace_length = s.k;
+        st.threads = s.threads;
+        st.termination = s.termination;
+        st.overlap = s.overlap;
+        st.sample_array = s.sample_array;
+        std::vector<RenderVolume> vols(cs.volumes.begin(), cs.volumes.begin() + s.volumes);
+        RenderStats ks, fs;
+        const Image& kept = render_cpu(fb, vols, cam, st, &ks);
+        const Image fresh = render_cpu(vols, cam, st, &fs);
+        const std::string what = "volumes " + std::to_string(s.volumes) + " K " + std::to_string(s.k);
+        EXPECT_EQ(image_error(kept, fresh).max_abs, 0.0) << what;
+        EXPECT_GT(fs.samples, 0u) << what;
+        EXPECT_EQ(ks.samples, fs.samples) << what;
+        EXPECT_EQ(ks.rays, fs.rays) << what;
+        EXPECT_EQ(ks.samples_needed, fs.samples_needed) << what;
+        EXPECT_EQ(ks.packet_rays, fs.packet_rays) << what;
+        EXPECT_EQ(ks.subspaces, fs.subspaces) << what;
+    }
+}
+
 TEST(Paths, VolumesBehindTheCameraCostNoRays) {
     // A camera turned away from every volume traces no pixel (each box lies wholly behind it);
     // one inside a volume still sees it (a corner behind: the whole picture is tested).
