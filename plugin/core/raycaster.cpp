@@ -1721,21 +1721,61 @@ WorkerPool& worker_pool() {
     return pool;
 }
 
+// A share of the items 0 .. count-1: [front, back), both in one word so that its owner taking
+// from the front and another thread taking from the back never take the same item.
+struct alignas(64) ItemRange {
+    std::atomic<uint64_t> fb{0};
+    static uint64_t pack(uint32_t f, uint32_t b) { return uint64_t{b} << 32 | f; }
+    // The front item (front true) or the back one; -1 when the range is empty.
+    int take(bool front) {
+        uint64_t v = fb.load(std::memory_order_relaxed);
+        for (;;) {
+            const uint32_t f = static_cast<uint32_t>(v), b = static_cast<uint32_t>(v >> 32);
+            if (f >= b) return -1;
+            const uint64_t w = front ? pack(f + 1, b) : pack(f, b - 1);
+            if (fb.compare_exchange_weak(v, w, std::memory_order_relaxed)) return static_cast<int>(front ? f : b - 1);
+        }
+    }
+    int left() const {
+        const uint64_t v = fb.load(std::memory_order_relaxed);
+        const uint32_t f = static_cast<uint32_t>(v), b = static_cast<uint32_t>(v >> 32);
+        return f < b ? static_cast<int>(b - f) : 0;
+    }
+};
+
 template <typename RowFn>
-// Runs fn(thread, item) for items 0 .. count-1 (rows or tiles) on `threads` threads.
+// Runs fn(thread, item) for items 0 .. count-1 (rows or tiles) on `threads` threads. Thread i
+// owns the i-th of `threads` equal runs of items and takes them in order; once its run is
+// done it takes the last items of the run with the most left. So a thread draws about the
+// same part of the picture frame after frame, and finds that part's voxels in its own core's
+// cache (a shared counter handed the items out by arrival, and at three cubes 8 apart the
+// frames right after other work took up to 10 frames to reach their steady time).
 void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress) {
-    std::atomic<int> next{0}, done{0};
-    // Two items at a time, one where there are few (a small scene's few tiles of uneven cost
-    // would otherwise leave a thread waiting for the other's last pair).
-    const int kChunk = height >= 64 * threads ? 2 : 1;
+    std::atomic<int> done{0};
+    threads = std::max(1, threads);
+    std::vector<ItemRange> ranges(static_cast<size_t>(threads));
+    for (int i = 0; i < threads; ++i)
+        ranges[static_cast<size_t>(i)].fb.store(
+            ItemRange::pack(static_cast<uint32_t>(int64_t{height} * i / threads),
+                            static_cast<uint32_t>(int64_t{height} * (i + 1) / threads)),
+            std::memory_order_relaxed);
     auto worker = [&](int id) {
         for (;;) {
-            int y0 = next.fetch_add(kChunk);
-            if (y0 >= height) break;
-            int y1 = std::min(height, y0 + kChunk);
-            for (int y = y0; y < y1; ++y) fn(id, y);
-            if (!progress) continue;  // (a second shared counter only for the progress)
-            int d = done.fetch_add(y1 - y0) + (y1 - y0);
+            int y = ranges[static_cast<size_t>(id)].take(true);
+            while (y < 0) {
+                // Own run done: the back of the fullest other one (none left: finished).
+                int best = -1, most = 0;
+                for (int r = 0; r < threads; ++r) {
+                    const int n = ranges[static_cast<size_t>(r)].left();
+                    if (n > most) most = n, best = r;
+                }
+                if (best < 0) break;
+                y = ranges[static_cast<size_t>(best)].take(best == id);
+            }
+            if (y < 0) break;
+            fn(id, y);
+            if (!progress) continue;  // (a shared counter only for the progress)
+            int d = done.fetch_add(1) + 1;
             if (id == 0) progress(static_cast<double>(d) / height);
         }
     };

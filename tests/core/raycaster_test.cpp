@@ -342,13 +342,31 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
 }
 
 TEST(Threads, ResultDoesNotDependOnThreadCount) {
+    // Each thread takes its own run of tiles, then the last ones of the fullest other run:
+    // every tile must be drawn once, with more threads than tiles too, and a reference
+    // render (rows, not tiles) as well.
     auto vols = overlapping_three();
-    RenderSettings st = settings(37, 29, 0.6);
+    for (const int size : {37, 150}) {
+        RenderSettings st = settings(size, size * 29 / 37, 0.6);
+        st.threads = 1;
+        RenderStats s1;
+        Image a = render_cpu(vols, looking_at_three(), st, &s1);
+        EXPECT_GT(s1.pixels_traced, 0u);
+        for (const int threads : {2, 3, 7, 64}) {
+            st.threads = threads;
+            RenderStats sn;
+            Image b = render_cpu(vols, looking_at_three(), st, &sn);
+            EXPECT_EQ(a.rgba, b.rgba) << size << " px, " << threads << " threads";
+            EXPECT_EQ(sn.pixels_traced, s1.pixels_traced) << size << " px, " << threads << " threads";
+            EXPECT_EQ(sn.samples, s1.samples) << size << " px, " << threads << " threads";
+        }
+    }
+    RenderSettings st = settings(23, 17, 0.6);
     st.threads = 1;
-    Image a = render_cpu(vols, looking_at_three(), st);
-    st.threads = 2;
-    Image b = render_cpu(vols, looking_at_three(), st);
-    EXPECT_EQ(a.rgba, b.rgba);
+    Image r1 = render_reference(vols, looking_at_three(), st);
+    st.threads = 5;
+    Image r5 = render_reference(vols, looking_at_three(), st);
+    EXPECT_EQ(r1.rgba, r5.rgba);
 }
 
 // The renderer writes every pixel of its image without clearing it first: pixels no volume
