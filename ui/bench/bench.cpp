@@ -123,8 +123,14 @@ struct Config {
     std::string experiment;
 };
 
-// Untimed CPU frames before each round of timed ones.
+// Untimed CPU frames before each round of timed ones: the camera held where the turn starts
+// for at least kWarmMs of frames, then kWarmFrames frames turning towards the first timed one.
+// After the throughput measurement (another 1 MB grid, its own image) a small scene's frames
+// reach their steady time only after a few milliseconds of frames (each refills its part of
+// both cores' caches): at three cubes 8 apart the 4th to 6th frames still took 1.1-1.2 times
+// the steady time, where a frame that takes milliseconds is steady by its 3rd.
 constexpr int kWarmFrames = 3;
+constexpr double kWarmMs = 5.0;
 
 // Samples per second of the CPU kernel on long rays: one cube seen head-on along x by a
 // parallel camera, a faint constant opacity so no ray terminates. The machine's speed drifts
@@ -242,10 +248,10 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         // the GL backend, between it and VTK, and after VTK, so that their median spans the
         // time the other backends were measured in.
         // Each round starts with a measurement of the long-ray throughput, so that a frame and
-        // its floor come from the same minutes, and kWarmFrames untimed frames of the camera
-        // turning towards the first timed one: after the other backends' work, the throughput
-        // measurement or an idle moment the first frames here run up to twice as long as the
-        // next ones (the third is about the steady rate an interactive rotation sees).
+        // its floor come from the same minutes, and untimed frames (kWarmMs, kWarmFrames) of
+        // the camera turning towards the first timed one: after the other backends' work, the
+        // throughput measurement or an idle moment the first frames here run up to 2.5 times as
+        // long as the steady ones that an interactive rotation sees.
         // The frames go to one image kept between them, as in a viewer (FrameBuffer).
         size_t cpu_row = 0;
         FrameBuffer fb;
@@ -256,6 +262,10 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             if (!o.runs("mvr-cpu")) return;
             if (cpu_done < until) {
                 rates.push_back(throughput.measure(1));
+                const auto w0 = Clock::now();
+                do
+                    render_cpu(fb, cs.volumes, frame_camera(base, cpu_done - kWarmFrames), st);
+                while (std::chrono::duration<double, std::milli>(Clock::now() - w0).count() < kWarmMs);
                 for (int w = kWarmFrames; w > 0; --w) render_cpu(fb, cs.volumes, frame_camera(base, cpu_done - w), st);
             }
             for (; cpu_done < until; ++cpu_done) {
