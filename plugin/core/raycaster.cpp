@@ -1911,12 +1911,15 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         packets = packets && v.simd && v.seg == 0 && v.type == vs[0].type &&
                   (v.mask != nullptr) == (vs[0].mask != nullptr);
     const int lanes = packets ? kernel::packet_lanes() : 1;
-    // Packet blocks four pixels tall (2 x 4 for 8 lanes, 4 x 4 for 16). Measured for 8 lanes
-    // (AVX2), as the share of the packets' lane steps used: at three cubes 8 apart 0.59 for
+    // Packet blocks two pixels wide (2 x 4 for 8 lanes, 2 x 8 for 16), as the share of the
+    // packets' lane steps used measured. For 8 lanes (AVX2): at three cubes 8 apart 0.59 for
     // 2 x 4 against 0.48 for 4 x 2 (1 x 8: 0.66, but 0.83 against 0.89 on the atlas); on the
     // default scene, the atlas and two cubes touching 2 x 4 used as many or more (0.93, 0.89,
-    // 0.88).
-    const int bh = packets ? std::min(4, lanes) : 1, bw = packets ? lanes / bh : kTile;
+    // 0.88). For 16 (AVX-512), 2 x 8 against 4 x 4: three cubes 8 apart 0.75 against 0.63
+    // (frames 0.143 -> 0.131 ms), 4 apart 0.78 against 0.74, two cubes touching or at 50%
+    // overlap and the default scene the same (0.90, 0.92, 0.90), the atlas 0.80 against 0.84
+    // (its frame 1% slower).
+    const int bh = packets ? std::min(lanes / 2, 8) : 1, bw = packets ? lanes / bh : kTile;
     // Each volume's pixel rectangle, and its outline (the convex hull of its box's projected
     // corners, footprint.h): a tile row traces only the pixels where it crosses some
     // candidate's outline, grown by a pixel. A small or turned box fills half its rectangle or
