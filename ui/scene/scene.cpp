@@ -643,7 +643,9 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 e.kept = true;
                 e.mask_bytes = v.mask ? v.mask->size() : 0;
                 plan.mask_bytes += e.mask_bytes;
-                plan.table_bytes += static_cast<size_t>(desc.render.lut_size) * 6 * sizeof(float);
+                // Per table entry (kernel::Lut): colour, opacities and depth (6 floats), and
+                // premultiplied for the packets (4); one entry more as padding.
+                plan.table_bytes += static_cast<size_t>(desc.render.lut_size + 1) * 10 * sizeof(float);
                 if (v.preintegrated || desc.render.integrator == Integrator::Preintegrated) {
                     // The n x n colour/depth table and the 2^16-cell prefix integral.
                     const size_t n = static_cast<size_t>(desc.render.preintegration_size);
