@@ -18,24 +18,23 @@ using P2 = Outline::P;
 
 double cross2(P2 o, P2 a, P2 b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); }
 
-// Convex hull, counter-clockwise, without repeated points (monotone chain); one or two points
-// when the projection is degenerate.
-std::vector<P2> hull_of(std::vector<P2> p) {
-    std::sort(p.begin(), p.end(), [](P2 a, P2 b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
-    p.erase(std::unique(p.begin(), p.end(), [](P2 a, P2 b) { return a.x == b.x && a.y == b.y; }), p.end());
-    if (p.size() < 3) return p;
-    std::vector<P2> h(2 * p.size());
+// Convex hull of the n points at p (reordered), counter-clockwise, without repeated points
+// (monotone chain); one or two points when the projection is degenerate.
+std::vector<P2> hull_of(P2* p, size_t n) {
+    std::sort(p, p + n, [](P2 a, P2 b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+    n = static_cast<size_t>(std::unique(p, p + n, [](P2 a, P2 b) { return a.x == b.x && a.y == b.y; }) - p);
+    if (n < 3) return std::vector<P2>(p, p + n);
+    P2 h[16];  // at most 2 n - 1 points for n <= 8
     size_t k = 0;
-    for (size_t i = 0; i < p.size(); ++i) {
+    for (size_t i = 0; i < n; ++i) {
         while (k >= 2 && cross2(h[k - 2], h[k - 1], p[i]) <= 0) --k;
         h[k++] = p[i];
     }
-    for (size_t i = p.size() - 1, t = k + 1; i-- > 0;) {
+    for (size_t i = n - 1, t = k + 1; i-- > 0;) {
         while (k >= t && cross2(h[k - 2], h[k - 1], p[i]) <= 0) --k;
         h[k++] = p[i];
     }
-    h.resize(k - 1);
-    return h;
+    return std::vector<P2>(h, h + k - 1);
 }
 
 }  // namespace
@@ -107,26 +106,32 @@ Outline project_outline(const Camera& cam, int width, int height, const BoxCorne
     const ViewBasis vb = view_basis(cam, width, height);
     const Vec3 fwd = vb.forward, right = vb.right, up = vb.up;
     const double half_h = vb.half_h, half_w = vb.half_w;
-    std::vector<P2> pts;
-    for (const Vec3& c : box) {
-        Vec3 q = c - cam.position;
+    P2 pts[8];
+    int behind = 0;
+    bool finite = true;
+    for (int i = 0; i < 8; ++i) {
+        Vec3 q = box[static_cast<size_t>(i)] - cam.position;
         double z = dot(q, fwd), sx = dot(q, right) / half_w, sy = dot(q, up) / half_h;
         if (!cam.parallel) {
-            // A corner on or behind the camera's plane: the outline is unbounded.
+            // A corner on or behind the camera's plane.
             if (!(z > 1e-9 * length(q))) {
-                o.unbounded = true;
-                return o;
+                ++behind;
+                continue;
             }
             sx /= z;
             sy /= z;
         }
-        if (!std::isfinite(sx) || !std::isfinite(sy)) {
-            o.unbounded = true;
-            return o;
-        }
-        pts.push_back({(sx + 1) * 0.5 * width, (sy + 1) * 0.5 * height});
+        finite = finite && std::isfinite(sx) && std::isfinite(sy);
+        pts[i] = {(sx + 1) * 0.5 * width, (sy + 1) * 0.5 * height};
     }
-    o.hull = hull_of(pts);
+    // Every corner behind the camera's plane: the box (convex) has no point in front of the
+    // camera, and no ray (t > 0) meets it: an empty outline. Some: the whole plane.
+    if (behind == 8) return o;
+    if (behind > 0 || !finite) {
+        o.unbounded = true;
+        return o;
+    }
+    o.hull = hull_of(pts, 8);
     if (o.hull.size() >= 3)
         for (size_t i = 0; i < o.hull.size(); ++i) {
             P2 a = o.hull[i], b = o.hull[(i + 1) % o.hull.size()];

@@ -31,7 +31,7 @@ BoxCorners box_corners(const Mat4& index_to_world, const double lo[3], const dou
 // (x, y) has its centre at (x + 0.5, y + 0.5)): the convex hull of the projected corners,
 // counter-clockwise; one or two points when the box projects to a point or a segment.
 // `unbounded`: a corner lies on or behind the camera's plane (perspective), and the outline
-// is the whole plane.
+// is the whole plane; every corner behind it: the outline is empty (no hull, not unbounded).
 struct Outline {
     bool unbounded = false;
     struct P {
@@ -60,7 +60,7 @@ Outline project_outline(const Camera& camera, int width, int height, const BoxCo
 // this camera) meets one of the boxes: each box's projected outline grown by `margin` pixels,
 // rounded out to tiles of `tile` pixels and merged into runs. The rectangles do not overlap,
 // so drawing each once draws every covered pixel once. A box reaching behind the camera's
-// plane (perspective) covers the viewport.
+// plane (perspective) covers the viewport; one wholly behind it covers nothing.
 std::vector<ScreenRect> footprint(const Camera& camera, int width, int height,
                                   const std::vector<BoxCorners>& boxes, int tile = 8,
                                   double margin = 1.0);

@@ -1792,54 +1792,27 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
 }
 
 // The pixel rectangle [x0, x1] x [y0, y1] (rows from the top) that can see a volume: its
-// projected bounding rectangle plus a pixel of margin; the whole image when some corner is
-// behind the camera; empty (x1 < x0) when it is off screen or wholly behind the camera (a
-// camera turned away, or flown past the volume).
+// projected outline's bounding rectangle plus a pixel of margin; the whole image when the
+// outline is unbounded (some corner behind the camera); empty (x1 < x0) when it is off screen
+// or wholly behind the camera (a camera turned away, or flown past the volume).
 struct PixelRect {
     int x0, x1, y0, y1;
 };
 
-PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
-    RayGenerator g(cam, w, h);
-    Vec3 fwd = g.forward();
-    Ray c = g.ray(w * 0.5, h * 0.5), r = g.ray(w, h * 0.5), u = g.ray(w * 0.5, 0);
-    double lo[3], hi[3];
-    v.index_bounds(lo, hi);
-    Mat4 m = v.index_to_world();
-    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
-    int behind = 0;
-    for (int i = 0; i < 8; ++i) {
-        Vec3 p = m.point({i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]});
-        double px, py;
-        if (cam.parallel) {
-            Vec3 R = r.origin - c.origin, U = u.origin - c.origin;
-            px = dot(p - c.origin, R) / dot(R, R);
-            py = dot(p - c.origin, U) / dot(U, U);
-        } else {
-            Vec3 d = p - cam.position;
-            double z = dot(d, fwd);
-            if (z <= 1e-9 * length(d)) {
-                ++behind;
-                continue;
-            }
-            Vec3 R = r.dir / dot(r.dir, fwd) - fwd, U = u.dir / dot(u.dir, fwd) - fwd;
-            px = dot(d, R) / (z * dot(R, R));
-            py = dot(d, U) / (z * dot(U, U));
-        }
-        x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
-    }
-    // The box is convex: with every corner behind the camera's plane no ray (t > 0) meets it.
-    if (behind == 8) return {0, -1, 0, -1};
-    if (behind > 0) return {0, w - 1, 0, h - 1};
-    // px = nx in [-1, 1] left to right; py = ny in [-1, 1] bottom to top.
+PixelRect outline_rect(const Outline& o, int w, int h) {
+    if (o.unbounded) return {0, w - 1, 0, h - 1};
+    if (o.hull.empty()) return {0, -1, 0, -1};
+    // The outline counts pixels from the lower left (pixel x's centre at x + 1/2), the image's
+    // rows from the top. Clamped before the conversion (a corner near the camera's plane
+    // projects far off screen).
     auto clampi = [](double v, int lo_, int hi_) {
         return static_cast<int>(std::clamp(v, static_cast<double>(lo_) - 1, static_cast<double>(hi_) + 1));
     };
     PixelRect q;
-    q.x0 = std::max(0, clampi(std::floor((x0 + 1) * 0.5 * w) - 1, 0, w));
-    q.x1 = std::min(w - 1, clampi(std::ceil((x1 + 1) * 0.5 * w) + 1, -1, w - 1));
-    q.y0 = std::max(0, clampi(std::floor((1 - y1) * 0.5 * h) - 1, 0, h));
-    q.y1 = std::min(h - 1, clampi(std::ceil((1 - y0) * 0.5 * h) + 1, -1, h - 1));
+    q.x0 = std::max(0, clampi(std::floor(o.lo[0]) - 1, 0, w));
+    q.x1 = std::min(w - 1, clampi(std::ceil(o.hi[0]) + 1, -1, w - 1));
+    q.y0 = std::max(0, clampi(std::floor(h - o.hi[1]) - 1, 0, h));
+    q.y1 = std::min(h - 1, clampi(std::ceil(h - o.lo[1]) + 1, -1, h - 1));
     return q;
 }
 
@@ -1847,6 +1820,11 @@ PixelRect volume_rect(const RenderVolume& v, const Camera& cam, int w, int h) {
 
 struct FrameBuffer::Scratch {
     std::vector<std::unique_ptr<Tracer>> tracers;  // one per thread of the last frames
+    // The frame's lists of volumes per tile, the tiles whose list is not empty, and the work
+    // per tile and the tiles with work (render_cpu).
+    std::vector<std::vector<int>> tile_volumes;
+    std::vector<int> filled, todo;
+    std::vector<uint8_t> work;
 };
 FrameBuffer::FrameBuffer() = default;
 FrameBuffer::~FrameBuffer() = default;
@@ -1929,24 +1907,41 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     if (!vs.empty())
         for (const auto& v : volumes)
             if (!v.crop.empty()) {
-                rects.push_back(volume_rect(v, camera, st.width, st.height));
                 double lo[3], hi[3];
                 v.index_bounds(lo, hi);
                 outlines.push_back(project_outline(camera, st.width, st.height, box_corners(v.index_to_world(), lo, hi)));
+                rects.push_back(outline_rect(outlines.back(), st.width, st.height));
             }
-    std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
+    // The lists are kept between frames (FrameBuffer::Scratch): only the last frame's
+    // non-empty ones are emptied, and they keep their memory (allocating the 1024 lists of a
+    // 512 x 512 frame and the touched ones' blocks, and freeing them, was a few microseconds
+    // of a frame that takes a hundred).
+    FrameBuffer::Scratch& sc = *fb.scratch_;
+    std::vector<std::vector<int>>& tile_volumes = sc.tile_volumes;
+    const size_t tiles = static_cast<size_t>(tw) * th;
+    if (tile_volumes.size() != tiles) {
+        tile_volumes.assign(tiles, {});
+    } else {
+        for (int t : sc.filled) tile_volumes[static_cast<size_t>(t)].clear();
+    }
+    sc.filled.clear();
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
         if (q.x1 < q.x0 || q.y1 < q.y0) continue;
         for (int ty = q.y0 / kTile; ty <= q.y1 / kTile; ++ty)
-            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx)
-                tile_volumes[static_cast<size_t>(ty) * tw + tx].push_back(i);
+            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx) {
+                std::vector<int>& list = tile_volumes[static_cast<size_t>(ty) * tw + tx];
+                if (list.empty()) sc.filled.push_back(ty * tw + tx);
+                list.push_back(i);
+            }
     }
     // Per tile: 1 = traced, 2 = to clear (drawn before, no volume now), 0 = nothing to do.
     // The threads share out only the tiles with work (a small scene has a few dozen of the
     // 1024 of a 512 x 512 frame).
-    std::vector<uint8_t> work(tile_volumes.size());
-    std::vector<int> todo;
+    std::vector<uint8_t>& work = sc.work;
+    std::vector<int>& todo = sc.todo;
+    work.assign(tiles, 0);
+    todo.clear();
     for (size_t t = 0; t < work.size(); ++t) {
         const bool drawn = !tile_volumes[t].empty();
         work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;

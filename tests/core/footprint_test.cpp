@@ -162,3 +162,31 @@ TEST(Footprint, ABoxAroundOrBehindTheCameraCoversTheViewport) {
     // No boxes: nothing to draw.
     EXPECT_TRUE(footprint(c.cam, 64, 48, {}).empty());
 }
+
+TEST(Footprint, ABoxWhollyBehindTheCameraCoversNothing) {
+    // Every corner behind the camera's plane: no ray in front of the camera meets the box, so
+    // its outline is empty (not unbounded) and no pixel is drawn; one corner behind it and
+    // the outline is the whole plane again.
+    Case c;
+    c.cam.position = {10, 5, -5};
+    c.cam.focal_point = {10, 5, -20};  // looking away from the box (z from -0.5 to 29.5)
+    c.index_to_world = {Mat4::identity()};
+    const BoxCorners box = box_corners(c.index_to_world[0], c.lo, c.hi);
+    const Outline o = project_outline(c.cam, 64, 48, box);
+    EXPECT_FALSE(o.unbounded);
+    EXPECT_TRUE(o.hull.empty());
+    EXPECT_FALSE(o.contains(32, 24, 1.0));
+    double x0, x1;
+    EXPECT_FALSE(o.row_span(24, 1.0, &x0, &x1));
+    EXPECT_TRUE(footprint(c.cam, 64, 48, {box}).empty());
+    RayGenerator rg(c.cam, 64, 48);
+    int hit = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 64; ++x) hit += hits(rg.pixel_ray(x, y), inverse(c.index_to_world[0]), c.lo, c.hi);
+    EXPECT_EQ(hit, 0);  // (the outline is right to be empty)
+    c.cam.position = {10, 5, 0};  // the plane z = 0 cuts the box
+    EXPECT_TRUE(project_outline(c.cam, 64, 48, box).unbounded);
+    auto rects = footprint(c.cam, 64, 48, {box});
+    ASSERT_EQ(rects.size(), 1u);
+    EXPECT_EQ(rects[0].pixels(), 64 * 48);
+}
