@@ -760,6 +760,7 @@ void brick_visibility(const RenderVolume& v, const std::string& tf_key, VolumeSe
 std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
                                        const RenderSettings& st, const Frame& fr) {
     std::vector<VolumeSetup> out;
+    out.reserve(volumes.size());
     for (const auto& v : volumes) {
         if (!v.grid || !v.grid->data) fail("render: volume \"" + v.name + "\" has no voxels");
         if (v.crop.empty()) continue;
