@@ -30,6 +30,7 @@ struct Lut {
     std::vector<float> e;          // n * kStride
     // The same entries premultiplied for the packets: alpha r, alpha g | alpha b, tau (two
     // pairs, so that a sample of a volume without a mask costs two gathered pairs, not three).
+    // Empty in the tables of masked volumes, whose packets do not read it.
     static constexpr int kPmStride = 4;
     std::vector<float> pm;  // n * kPmStride
     float r(int i) const { return e[i * kStride + 0]; }

@@ -485,7 +485,9 @@ inline double segment_length(int64_t k, double ds, double t0, double t1) {
     return std::max(0.0, b - a);
 }
 
-Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
+// premultiplied: also the packets' premultiplied copy (Lut::pm), which only volumes without a
+// mask read (a masked volume's packets classify from the entries and the mask).
+Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n, bool premultiplied) {
     Lut L;
     double lo, hi;
     tf.range(&lo, &hi);
@@ -493,7 +495,7 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
     L.n = std::max(1, n);
     // Padded by one entry of zeros: vector code may read a whole vector of pairs.
     L.e.assign(static_cast<size_t>(L.n + 1) * Lut::kStride, 0.0f);
-    L.pm.assign(static_cast<size_t>(L.n + 1) * Lut::kPmStride, 0.0f);
+    if (premultiplied) L.pm.assign(static_cast<size_t>(L.n + 1) * Lut::kPmStride, 0.0f);
     for (int i = 0; i < L.n; ++i) {
         double s = L.n == 1 ? lo : lo + (hi - lo) * i / (L.n - 1);
         Rgb c = tf.color_at(s);
@@ -508,6 +510,7 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n) {
         e[3] = static_cast<float>(alpha);
         e[4] = static_cast<float>(a);
         e[5] = static_cast<float>(tau);
+        if (!premultiplied) continue;
         float* q = &L.pm[static_cast<size_t>(i) * Lut::kPmStride];
         for (int c = 0; c < 3; ++c) q[c] = e[3] * e[c];
         q[3] = e[5];
@@ -572,8 +575,9 @@ std::string table_key(const std::string& tf_key, std::initializer_list<double> e
 }
 
 std::shared_ptr<const Lut> cached_lut(const TransferFunction& tf, const std::string& tf_key, const Grid& g,
-                                      double ds, int n) {
-    const std::string key = table_key(tf_key, {ds, double(n), g.rescale_slope, g.rescale_intercept});
+                                      double ds, int n, bool premultiplied) {
+    const std::string key =
+        table_key(tf_key, {ds, double(n), g.rescale_slope, g.rescale_intercept, premultiplied ? 1.0 : 0.0});
     static std::mutex mu;
     static std::map<std::string, std::shared_ptr<const Lut>> cache;
     {
@@ -581,7 +585,7 @@ std::shared_ptr<const Lut> cached_lut(const TransferFunction& tf, const std::str
         auto it = cache.find(key);
         if (it != cache.end()) return it->second;
     }
-    auto L = std::make_shared<const Lut>(build_lut(tf, g, ds, n));
+    auto L = std::make_shared<const Lut>(build_lut(tf, g, ds, n, premultiplied));
     std::lock_guard<std::mutex> lock(mu);
     if (cache.size() > 1024) cache.clear();
     cache.emplace(key, L);
@@ -810,7 +814,7 @@ std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
             s.mask_bytes = v.mask->size();
         }
         const std::string tf_key = v.tf.cache_key();
-        s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size);
+        s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size, !v.mask);
         s.lut_top = static_cast<float>(s.lut->n - 1);
         s.vgrid = kernel::simd_grid(s.dims, s.sy, s.sz);
         if (s.mask) s.mgrid = kernel::simd_grid(s.mdims, s.msy, s.msz);

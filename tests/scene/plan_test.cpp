@@ -88,6 +88,24 @@ TEST(Plan, MemoryIsReported) {
     EXPECT_LE(resident, 2 * (s.plan.ct_bytes + s.plan.label_bytes));
 }
 
+TEST(Plan, ManyVolumesStayWithinTwiceTheInput) {
+    // The atlas (one volume per label, each with its own table): the tables of masked volumes
+    // hold no premultiplied copy (their packets do not read one), which keeps it under 2x.
+    Scene s = build_scene(parse_scene(tu::source_path("sample_configs/atlas.json")));
+    ASSERT_GE(s.plan.volumes.size(), 90u);
+    size_t resident = s.plan.ct_bytes + s.plan.mask_bytes + s.plan.table_bytes;
+    EXPECT_GT(s.plan.table_bytes, s.plan.volumes.size() * 4097 * 6 * sizeof(float));  // tables and bricks counted
+    EXPECT_LE(resident, 2 * (s.plan.ct_bytes + s.plan.label_bytes));
+    RenderStats st;
+    RenderSettings rs = s.plan.settings;
+    rs.width = rs.height = 64;
+    Image im = render_cpu(s.plan.volumes, s.camera, rs, &st);
+    EXPECT_GT(st.packet_rays, 0u);  // masked packets, without the premultiplied tables
+    size_t lit = 0;
+    for (size_t i = 3; i < im.rgba.size(); i += 4) lit += im.rgba[i] > 0.1f;
+    EXPECT_GT(lit, 200u);
+}
+
 TEST(Plan, NoOverlapsAreSaid) {
     Scene s = build(R"({"data": {"cubes": {"count": 2, "size": 10, "gap": 1}}})");
     EXPECT_NE(s.plan.str().find("overlaps: none"), std::string::npos);

@@ -10,6 +10,7 @@
 #include "loaders/tissue_split.h"
 #include "plugin/base/error.h"
 #include "plugin/base/json.h"
+#include "plugin/core/kernel.h"
 #include "transfer_functions/presets.h"
 #include "transfer_functions/tf_io.h"
 #include "ui/scene/atlas.h"
@@ -644,8 +645,15 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 e.mask_bytes = v.mask ? v.mask->size() : 0;
                 plan.mask_bytes += e.mask_bytes;
                 // Per table entry (kernel::Lut): colour, opacities and depth (6 floats), and
-                // premultiplied for the packets (4); one entry more as padding.
-                plan.table_bytes += static_cast<size_t>(desc.render.lut_size + 1) * 10 * sizeof(float);
+                // premultiplied for the packets (4) when the volume has no mask; one entry more
+                // as padding.
+                plan.table_bytes += static_cast<size_t>(desc.render.lut_size + 1) * (v.mask ? 6 : 10) * sizeof(float);
+                // The empty-space bricks of its crop box (kernel::kBrick^3 voxels each): their
+                // scalar range (2 floats), mask maximum and visibility (a byte each).
+                const auto cs = v.crop.size();
+                size_t bricks = 1;
+                for (int a = 0; a < 3; ++a) bricks *= static_cast<size_t>((cs[a] + kernel::kBrick - 1) / kernel::kBrick);
+                plan.table_bytes += bricks * (2 * sizeof(float) + 2);
                 if (v.preintegrated || desc.render.integrator == Integrator::Preintegrated) {
                     // The n x n colour/depth table and the 2^16-cell prefix integral.
                     const size_t n = static_cast<size_t>(desc.render.preintegration_size);
@@ -733,7 +741,7 @@ std::string RenderPlan::str() const {
     }
     size_t resident = ct_bytes + mask_bytes + table_bytes;
     std::snprintf(buf, sizeof buf,
-                  "memory: CT %s (shared by all volumes) + masks %s + tables %s = %s resident",
+                  "memory: CT %s (shared by all volumes) + masks %s + tables and bricks %s = %s resident",
                   mb(ct_bytes).c_str(), mb(mask_bytes).c_str(), mb(table_bytes).c_str(),
                   mb(resident).c_str());
     s += buf;

@@ -111,7 +111,7 @@ struct RenderPlan {
     std::vector<PlanEntry> entries;     // every tissue, kept or not
     std::vector<std::string> notes;     // loader notes, unassigned labels, ...
     std::vector<std::pair<std::string, std::string>> overlaps;  // pairs of overlapping boxes
-    size_t ct_bytes = 0, label_bytes = 0, mask_bytes = 0, table_bytes = 0;
+    size_t ct_bytes = 0, label_bytes = 0, mask_bytes = 0, table_bytes = 0;  // table_bytes: TF tables and bricks
     std::string ct_description;
     RenderSettings settings;
     std::string backend = "cpu";  // the config's render.backend
