@@ -12,10 +12,10 @@ namespace mvr {
 
 // An allocator whose blocks start on a cache line (64 bytes) and fill whole lines: nothing
 // else shares a line with them. For what the CPU backend's threads write while the others
-// read or write next to it: its per-thread scratch (packets, box tests, lane lists), which
-// malloc put on the lines of other small blocks (the other thread's scratch, the frame's
-// tile lists); at three cubes 8 apart the tile loop and the slab tests took twice their
-// one-thread time on two threads.
+// read or write next to it: its per-thread scratch (packets, box tests, lane lists), small
+// blocks that malloc can put on one line with other small blocks (the other thread's
+// scratch); at three cubes 8 apart the tile loop and the slab tests took twice their
+// one-thread time on two threads before.
 template <typename T>
 struct LineAllocator : std::allocator<T> {
     static constexpr size_t kLine = 64;

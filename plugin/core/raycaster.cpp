@@ -1775,7 +1775,7 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
                     if (n > most) most = n, best = r;
                 }
                 if (best < 0) break;
-                y = ranges[static_cast<size_t>(best)].take(best == id);
+                y = ranges[static_cast<size_t>(best)].take(false);  // (not its own: that is empty)
             }
             if (y < 0) break;
             fn(id, y);
@@ -1825,11 +1825,6 @@ PixelRect outline_rect(const Outline& o, int w, int h) {
 
 struct FrameBuffer::Scratch {
     std::vector<std::unique_ptr<Tracer>> tracers;  // one per thread of the last frames
-    // The frame's lists of volumes per tile, the tiles whose list is not empty, and the work
-    // per tile and the tiles with work (render_cpu).
-    std::vector<std::vector<int>> tile_volumes;
-    std::vector<int> filled, todo;
-    std::vector<uint8_t> work;
 };
 FrameBuffer::FrameBuffer() = default;
 FrameBuffer::~FrameBuffer() = default;
@@ -1917,36 +1912,19 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                 outlines.push_back(project_outline(camera, st.width, st.height, box_corners(v.index_to_world(), lo, hi)));
                 rects.push_back(outline_rect(outlines.back(), st.width, st.height));
             }
-    // The lists are kept between frames (FrameBuffer::Scratch): only the last frame's
-    // non-empty ones are emptied, and they keep their memory (allocating the 1024 lists of a
-    // 512 x 512 frame and the touched ones' blocks, and freeing them, was a few microseconds
-    // of a frame that takes a hundred).
-    FrameBuffer::Scratch& sc = *fb.scratch_;
-    std::vector<std::vector<int>>& tile_volumes = sc.tile_volumes;
-    const size_t tiles = static_cast<size_t>(tw) * th;
-    if (tile_volumes.size() != tiles) {
-        tile_volumes.assign(tiles, {});
-    } else {
-        for (int t : sc.filled) tile_volumes[static_cast<size_t>(t)].clear();
-    }
-    sc.filled.clear();
+    std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
         if (q.x1 < q.x0 || q.y1 < q.y0) continue;
         for (int ty = q.y0 / kTile; ty <= q.y1 / kTile; ++ty)
-            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx) {
-                std::vector<int>& list = tile_volumes[static_cast<size_t>(ty) * tw + tx];
-                if (list.empty()) sc.filled.push_back(ty * tw + tx);
-                list.push_back(i);
-            }
+            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx)
+                tile_volumes[static_cast<size_t>(ty) * tw + tx].push_back(i);
     }
     // Per tile: 1 = traced, 2 = to clear (drawn before, no volume now), 0 = nothing to do.
     // The threads share out only the tiles with work (a small scene has a few dozen of the
     // 1024 of a 512 x 512 frame).
-    std::vector<uint8_t>& work = sc.work;
-    std::vector<int>& todo = sc.todo;
-    work.assign(tiles, 0);
-    todo.clear();
+    std::vector<uint8_t> work(tile_volumes.size());
+    std::vector<int> todo;
     for (size_t t = 0; t < work.size(); ++t) {
         const bool drawn = !tile_volumes[t].empty();
         work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;
