@@ -14,7 +14,7 @@
 #include <mutex>
 #include <tuple>
 
-#include <unistd.h>
+#include <pthread.h>
 
 #include "plugin/base/error.h"
 #include "plugin/core/footprint.h"
@@ -1635,10 +1635,19 @@ int thread_count(int requested) {
 // through the kernel took tens of microseconds, a tenth of a small frame, each way. Frames
 // that follow each other (a camera moving) so find the workers awake; a worker idle longer
 // sleeps as before.
+// A process forked from one with workers has none of them (fork copies one thread): the pool
+// then starts no job. Marked by a fork handler, not by comparing getpid() at every frame: on
+// this virtual machine a system call took 1.2 us, a hundredth of a small frame.
+std::atomic<bool> g_forked{false};
+
 class WorkerPool {
 public:
+    WorkerPool() {
+        static const int registered = pthread_atfork(nullptr, nullptr, [] { g_forked.store(true); });
+        (void)registered;
+    }
     ~WorkerPool() {
-        if (pid_ != getpid()) {  // a forked child: the workers are its parent's
+        if (g_forked.load()) {  // a forked child: the workers are its parent's
             for (auto& t : threads_) t.detach();
             return;
         }
@@ -1654,7 +1663,7 @@ public:
     // pool is in use.
     bool run(int n, const std::function<void(int)>& job) {
         std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
-        if (!busy.owns_lock() || pid_ != getpid()) return false;
+        if (!busy.owns_lock() || g_forked.load(std::memory_order_relaxed)) return false;
         {
             std::lock_guard<std::mutex> lock(m_);
             while (static_cast<int>(threads_.size()) < n - 1) {
@@ -1718,7 +1727,6 @@ private:
     bool stop_ = false;
     std::atomic<int> remaining_{0};
     std::atomic<uint64_t> generation_{0};
-    const pid_t pid_ = getpid();
 };
 
 WorkerPool& worker_pool() {

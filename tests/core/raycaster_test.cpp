@@ -1,8 +1,12 @@
 // The CPU subspace ray caster against closed forms, its own reference and its invariants.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "plugin/core/raycaster.h"
 
@@ -367,6 +371,28 @@ TEST(Threads, ResultDoesNotDependOnThreadCount) {
     st.threads = 5;
     Image r5 = render_reference(vols, looking_at_three(), st);
     EXPECT_EQ(r1.rgba, r5.rgba);
+}
+
+// The worker threads kept between frames are not in a child forked after they started (fork
+// copies only the calling thread): the child's renders must start threads of their own, not
+// wait for the parent's workers. A child that hangs is stopped by its alarm.
+TEST(Threads, AForkedChildRendersWithoutTheParentsWorkers) {
+    auto vols = overlapping_three();
+    RenderSettings st = settings(64, 48, 0.6);
+    st.threads = 2;
+    Image a = render_cpu(vols, looking_at_three(), st);  // the parent's workers are running now
+    std::fflush(nullptr);
+    const pid_t pid = fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+        alarm(20);
+        Image b = render_cpu(vols, looking_at_three(), st);
+        _exit(b.rgba == a.rgba ? 0 : 3);
+    }
+    int status = 0;
+    ASSERT_EQ(waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status)) << "the child did not finish (signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0) << ")";
+    EXPECT_EQ(WEXITSTATUS(status), 0) << "the child's image differs";
 }
 
 // The renderer writes every pixel of its image without clearing it first: pixels no volume
