@@ -888,7 +888,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             n[0] = static_cast<int32_t>(q.kb - base);
             n[M] = static_cast<int32_t>(q.ke - base);
         }
-    HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {};
+    // more[l]: -1 while lane l has a stretch after its current one.
+    HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {}, more[M] = {};
     int at[M] = {};
     auto enter = [&](int l, const PacketStretch& q) {
         k[l] = static_cast<int32_t>(q.k0 - base);
@@ -901,6 +902,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         if (p.first[l] < p.first[l + 1]) {
             enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
             live[l] = -1;
+            more[l] = p.first[l] + 1 < p.first[l + 1] ? -1 : 0;
         }
     }
     // Volumes in their order in the scene: the sequential mode combines them in that order.
@@ -918,6 +920,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     VF part_r = zero, part_g = zero, part_b = zero;
     // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
+    VI vmore = hn::Load(di, more);
     VI kstop = hn::Zero(di), vterm = hn::Zero(di);
     // The samples taken, counted per lane (a vector subtraction a step, where a count of the
     // mask's bits and a store took four instructions) and summed every 2^20 steps, in the
@@ -1016,23 +1019,24 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         vk = hn::Add(vk, ione);
         const auto ended = hn::And(hn::Ne(vlive, hn::Zero(di)), hn::Gt(vk, vhi));
         if (HWY_UNLIKELY(!hn::AllFalse(di, ended))) {
-            // Lanes past their stretch: on to the next one (jumping a gap), or done; only the
-            // lanes that ended are visited.
-            uint8_t mb[8] = {};
-            hn::StoreMaskBits(di, ended, mb);
-            hn::Store(vk, di, k);
-            hn::Store(vlive, di, live);
-            for (int byte = 0; byte < (N + 7) / 8; ++byte)
-                for (unsigned m = mb[byte]; m; m &= m - 1) {
-                    const int l = byte * 8 + __builtin_ctz(m);
-                    if (++at[l] < p.first[l + 1]) {
+            // Lanes past their stretch: done (most: a ray through one volume has one stretch),
+            // in the vectors; or on to the next stretch (jumping a gap), lane by lane.
+            const auto next = hn::And(ended, hn::Ne(vmore, hn::Zero(di)));
+            vlive = hn::IfThenZeroElse(hn::AndNot(next, ended), vlive);
+            if (HWY_UNLIKELY(!hn::AllFalse(di, next))) {
+                uint8_t mb[8] = {};
+                hn::StoreMaskBits(di, next, mb);
+                hn::Store(vk, di, k);
+                for (int byte = 0; byte < (N + 7) / 8; ++byte)
+                    for (unsigned m = mb[byte]; m; m &= m - 1) {
+                        const int l = byte * 8 + __builtin_ctz(m);
                         const int32_t from = k[l];
-                        enter(l, p.stretches[static_cast<size_t>(at[l])]);
+                        enter(l, p.stretches[static_cast<size_t>(++at[l])]);
+                        more[l] = at[l] + 1 < p.first[l + 1] ? -1 : 0;
                         p.jumped += static_cast<uint64_t>(k[l] - from);
-                    } else
-                        live[l] = 0;
-                }
-            vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits), vlive = hn::Load(di, live);
+                    }
+                vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits), vmore = hn::Load(di, more);
+            }
         }
     }
     flush_taken();
