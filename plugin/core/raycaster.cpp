@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <functional>
 #include <cstdio>
+#include <cstdlib>
 #include <initializer_list>
 #include <limits>
 #include <thread>
@@ -964,6 +965,14 @@ struct alignas(128) Tracer {
             return;
         }
         const int K = st_->subspace_length;
+        // The vector code writes whole vectors into the slots unchecked: a sample array of
+        // another frame's K (begin_frame re-sizes it) would be written past its end.
+        // An invariant, checked on every thread: a stop, not an exception unwinding one
+        // thread while the others draw.
+        if (static_cast<int>(slots.r.size()) < K + Slots::kPad) {
+            std::fprintf(stderr, "mvr: internal error: a sample array of %zu slots for K = %d\n", slots.r.size(), K);
+            std::abort();
+        }
         const float term = static_cast<float>(st_->termination);
         kernel::RayAcc acc;
         acc.tau_stop = tau_stop;
