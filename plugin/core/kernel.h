@@ -157,14 +157,9 @@ int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* t
 // where its opacity reaches the termination threshold: it takes no sample past it.
 constexpr int kMaxPacket = 16;
 constexpr int kMaxPacketVolumes = 32;  // a lane's volumes are bits of a 32-bit set
-// One volume on one lane's ray.
-struct PacketVolume {
-    int vol = 0;               // index into Packet::vols
-    int64_t kb = 0, ke = -1;   // the volume's first and last sample on the ray (partial steps)
-    float len_b = 0, len_e = 0;
-    float p[3] = {0, 0, 0};     // index position of sample kb
-    float step[3] = {0, 0, 0};  // index step per sample
-};
+// A packet's sample indices lie within kPacketSpan of each other: the lanes' arrays hold them
+// relative to Packet::base in int32, from 0 up.
+constexpr int64_t kPacketSpan = int64_t{1} << 29;
 // Samples k0..k1 of a lane's ray, with the volumes of set `bits` (bit j: Packet::vols[j]).
 struct PacketStretch {
     int64_t k0 = 0, k1 = -1;
@@ -173,11 +168,47 @@ struct PacketStretch {
 struct Packet {
     LineVector<const VolumeSetup*> vols;  // the packet's volumes: one voxel type, all with
                                            // or all without a mask, v.simd, v.seg == 0
-    LineVector<PacketVolume> on;          // lane l's volumes: [on_first[l], on_first[l + 1])
     LineVector<PacketStretch> stretches;  // lane l's, sorted: [first[l], first[l + 1])
-    int on_first[kMaxPacket + 1] = {};
     int first[kMaxPacket + 1] = {};
     int lanes = 0;
+    // Each lane's ray in each volume, in the arrays the kernel's vectors load (written as the
+    // lanes are added, structure of arrays): for volume j and lane l, floats
+    // lane_f[(8 j + a) kMaxPacket + l] for a = 0..7: the index position of the volume's first
+    // sample on the ray (x y z), the index step (x y z), the partial lengths of its first and
+    // last sample; int32 lane_i[(2 j + a) kMaxPacket + l]: that first and last sample, relative
+    // to base. A lane not on volume j has position 0 (in every box after clamping) and first
+    // and last -1 (never a partial step: a lane's sample index is never negative).
+    LineVector<float> lane_f;
+    LineVector<int32_t> lane_i;
+    int64_t base = 0;                    // the packet's sample origin (set with its first lane)
+    uint32_t lane_vols[kMaxPacket] = {};  // lane l's volumes (bit j: vols[j])
+    // Adds volume v to the packet; returns its index.
+    int add_volume(const VolumeSetup* v) {
+        vols.push_back(v);
+        lane_f.resize(lane_f.size() + 8 * kMaxPacket, 0.0f);
+        lane_i.resize(lane_i.size() + 2 * kMaxPacket, -1);
+        return static_cast<int>(vols.size()) - 1;
+    }
+    // Lane l's ray in volume j: samples kb..ke (absolute), p the position of sample kb.
+    void set_lane_volume(int j, int l, int64_t kb, int64_t ke, float len_b, float len_e, const float p[3],
+                         const float step[3]) {
+        float* f = lane_f.data() + static_cast<size_t>(j) * 8 * kMaxPacket + l;
+        for (int c = 0; c < 3; ++c) {
+            f[c * kMaxPacket] = p[c];
+            f[(3 + c) * kMaxPacket] = step[c];
+        }
+        f[6 * kMaxPacket] = len_b;
+        f[7 * kMaxPacket] = len_e;
+        int32_t* n = lane_i.data() + static_cast<size_t>(j) * 2 * kMaxPacket + l;
+        n[0] = static_cast<int32_t>(kb - base);
+        n[kMaxPacket] = static_cast<int32_t>(ke - base);
+        lane_vols[l] |= uint32_t{1} << j;
+    }
+    // Lane l's first and last sample (absolute) in volume j.
+    int64_t lane_kb(int j, int l) const { return base + lane_i[static_cast<size_t>(j) * 2 * kMaxPacket + l]; }
+    int64_t lane_ke(int j, int l) const {
+        return base + lane_i[(static_cast<size_t>(j) * 2 + 1) * kMaxPacket + l];
+    }
     OverlapMode mode = OverlapMode::Extinction;
     double tau_stop = INFINITY;
     // Results per lane.
@@ -189,16 +220,16 @@ struct Packet {
     uint64_t lane_slots = 0;  // vector lanes the classifications ran (taken / lane_slots: use)
     uint64_t overlap_steps = 0;  // lane steps where several volumes met
     uint64_t jumped = 0;         // empty samples jumped over between stretches
-    // The kernel's per-volume lane arrays. The packet's vectors are a thread's scratch, on
-    // cache lines of their own (LineVector, image.h).
-    LineVector<float> scratch_f;
-    LineVector<int32_t> scratch_i;
+    // (The packet's vectors are a thread's scratch, on cache lines of their own: LineVector,
+    // image.h.)
     void clear() {
         vols.clear();
-        on.clear();
+        lane_f.clear();
+        lane_i.clear();
         stretches.clear();
+        for (int l = 0; l < lanes; ++l) lane_vols[l] = 0;
         lanes = 0;
-        on_first[0] = first[0] = 0;
+        first[0] = 0;
         taken = lane_slots = overlap_steps = jumped = 0;
     }
 };

@@ -863,31 +863,11 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     constexpr int M = kMaxPacket;
     static_assert(hn::MaxLanes(DF()) <= kMaxPacket, "packet arrays hold every lane");
     const int nv = static_cast<int>(p.vols.size());
-    // (Heap arrays: unaligned loads.) Per volume j, lane l: float arrays px py pz sx sy sz lb le at [(8 j + a) M + l], int
-    // arrays kb ke at [(2 j + a) M + l]. Lanes not on volume j keep position 0 (in every box
-    // after clamping) and kb = ke = -1 (never a partial step).
-    p.scratch_f.assign(static_cast<size_t>(nv) * 8 * M, 0.0f);
-    p.scratch_i.assign(static_cast<size_t>(nv) * 2 * M, -1);
-    float* F = p.scratch_f.data();
-    int32_t* I = p.scratch_i.data();
-    // Sample indices relative to the packet's first one: int32 in the vectors (the caller
-    // keeps a packet's samples within 2^30 of each other).
-    int64_t base = std::numeric_limits<int64_t>::max();
-    for (const auto& q : p.on) base = std::min(base, q.kb);
-    for (int l = 0; l < p.lanes; ++l)
-        for (int i = p.on_first[l]; i < p.on_first[l + 1]; ++i) {
-            const PacketVolume& q = p.on[static_cast<size_t>(i)];
-            float* f = F + static_cast<size_t>(q.vol) * 8 * M + l;
-            for (int c = 0; c < 3; ++c) {
-                f[c * M] = q.p[c];
-                f[(3 + c) * M] = q.step[c];
-            }
-            f[6 * M] = q.len_b;
-            f[7 * M] = q.len_e;
-            int32_t* n = I + static_cast<size_t>(q.vol) * 2 * M + l;
-            n[0] = static_cast<int32_t>(q.kb - base);
-            n[M] = static_cast<int32_t>(q.ke - base);
-        }
+    // The lanes' arrays as the caller wrote them (Packet::lane_f, lane_i; heap arrays:
+    // unaligned loads), sample indices relative to p.base.
+    const float* F = p.lane_f.data();
+    const int32_t* I = p.lane_i.data();
+    const int64_t base = p.base;
     // more[l]: -1 while lane l has a stretch after its current one.
     HWY_ALIGN int32_t k[M] = {}, hi[M] = {}, bits[M] = {}, live[M] = {}, more[M] = {};
     int at[M] = {};

@@ -1427,7 +1427,6 @@ struct alignas(128) Tracer {
                 sv.push_back({ends[e], ends[e + 1] - 1, bits});
         }
         lane_out[l] = out;
-        packet.on_first[l + 1] = static_cast<int>(packet.on.size());
         packet.first[l + 1] = static_cast<int>(packet.stretches.size());
         ++packet.lanes;
         return true;
@@ -1438,16 +1437,10 @@ struct alignas(128) Tracer {
     int add_lane_volume(const Active& a, int l) {
         int vol = packet_volume(a.v);
         if (vol < 0) vol = add_packet_volume(a.v);
-        for (int j = packet.on_first[l]; j < static_cast<int>(packet.on.size()); ++j)
-            if (packet.on[static_cast<size_t>(j)].vol == vol) return vol;
-        kernel::PacketVolume q;
-        q.vol = vol;
-        q.kb = a.iv.k_begin;
-        q.ke = a.iv.k_end;
-        q.len_b = a.len_b;
-        q.len_e = a.len_e;
-        for (int c = 0; c < 3; ++c) q.p[c] = static_cast<float>(a.p0[c]), q.step[c] = static_cast<float>(a.step[c]);
-        packet.on.push_back(q);
+        if (packet.lane_vols[l] & (uint32_t{1} << vol)) return vol;
+        float p[3], step[3];
+        for (int c = 0; c < 3; ++c) p[c] = static_cast<float>(a.p0[c]), step[c] = static_cast<float>(a.step[c]);
+        packet.set_lane_volume(vol, l, a.iv.k_begin, a.iv.k_end, a.len_b, a.len_e, p, step);
         return vol;
     }
 
@@ -1456,17 +1449,18 @@ struct alignas(128) Tracer {
     LineVector<int> in_packet;  // per volume of vs: its index in the packet, or -1
     int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs_->data())]; }
     int add_packet_volume(const VolumeSetup* v) {
-        const int j = static_cast<int>(packet.vols.size());
-        packet.vols.push_back(v);
+        const int j = packet.add_volume(v);
         in_packet[static_cast<size_t>(v - vs_->data())] = j;
         return j;
     }
 
     // Whether the packet can take a lane with its samples in [lo, hi] (the packet's range
     // included) and nvols volumes in all: 32-bit lane indices, a 32-bit set of volumes. When
-    // it can, the packet's range becomes [lo, hi].
+    // it can, the packet's range becomes [lo, hi] (and with its first lane, its sample origin:
+    // every index of a packet that fits lies in [0, 2 kPacketSpan) from there).
     bool fits(int64_t lo, int64_t hi, size_t nvols) {
-        if (hi - lo >= (int64_t{1} << 30) || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        if (hi - lo >= kernel::kPacketSpan || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
+        if (packet.lanes == 0) packet.base = lo - kernel::kPacketSpan;
         packet_lo = lo;
         packet_hi = hi;
         return true;
@@ -1490,10 +1484,10 @@ struct alignas(128) Tracer {
                 ++stats.terminated;
                 k_stop = packet.k_stop[l];
             }
-            for (int i = packet.on_first[l]; i < packet.on_first[l + 1]; ++i) {
-                const kernel::PacketVolume& q = packet.on[static_cast<size_t>(i)];
-                const int64_t hi = std::min(q.ke, k_stop);
-                if (hi >= q.kb) stats.samples_needed += static_cast<uint64_t>(hi - q.kb + 1);
+            for (uint32_t m = packet.lane_vols[l]; m; m &= m - 1) {
+                const int j = __builtin_ctz(m);
+                const int64_t kb = packet.lane_kb(j, l), hi = std::min(packet.lane_ke(j, l), k_stop);
+                if (hi >= kb) stats.samples_needed += static_cast<uint64_t>(hi - kb + 1);
             }
             write_pixel(packet.acc[l], packet.opacity[l], lane_out[l]);
         }
@@ -1570,14 +1564,11 @@ struct alignas(128) Tracer {
             const kernel::BoxRays& B = boxes[static_cast<size_t>(hit[i])];
             if (vol[i] == static_cast<int>(packet.vols.size()))
                 add_packet_volume(&(*vs_)[static_cast<size_t>(cand[static_cast<size_t>(hit[i])])]);
-            kernel::PacketVolume& q = packet.on.emplace_back();
-            q.vol = vol[i];
-            q.kb = kb[i];
-            q.ke = ke[i];
-            q.len_b = static_cast<float>(B.len_b[l]);
-            q.len_e = static_cast<float>(B.len_e[l]);
+            float p[3], step[3];
             for (int c = 0; c < 3; ++c)
-                q.p[c] = static_cast<float>(B.p0[c][l]), q.step[c] = static_cast<float>(B.d[c][l] * block.ds);
+                p[c] = static_cast<float>(B.p0[c][l]), step[c] = static_cast<float>(B.d[c][l] * block.ds);
+            packet.set_lane_volume(vol[i], packet.lanes, kb[i], ke[i], static_cast<float>(B.len_b[l]),
+                                   static_cast<float>(B.len_e[l]), p, step);
             stats.samples_inside += static_cast<uint64_t>(ke[i] - kb[i] + 1);
         }
         const uint32_t bits[2] = {uint32_t{1} << vol[0], uint32_t{1} << vol[1 % nh]};
@@ -1616,7 +1607,6 @@ struct alignas(128) Tracer {
         }
         const int n = packet.lanes;
         lane_out[n] = out;
-        packet.on_first[n + 1] = static_cast<int>(packet.on.size());
         packet.first[n + 1] = static_cast<int>(sv.size());
         ++packet.lanes;
     }
