@@ -314,21 +314,30 @@ HWY_INLINE void gather_pair(const float* base, VI idx, VF& first, VF& second) {
 // 2.5 times as much. On AVX-512 the same in each quarter: with the four 8-lane 64-bit gathers
 // it replaces, a Zen 5 sampled long rays at 514 M samples/s, with the loads at 698 M/s (the
 // voxels' 32-bit gathers measured no faster as loads, nor gather_pair's).
+#if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+// The 4 x 4 transposes in each 128-bit block of rows r0..r3 (block q of r_j: the entry of lane
+// 4q + j): the entries' first floats in a, their second in b, and so on.
+HWY_INLINE void transpose_quads(VF r0, VF r1, VF r2, VF r3, VF& a, VF& b, VF& c, VF& d) {
+    const DF df;
+    const hn::Repartition<double, DF> dd;
+    const VF t0 = hn::InterleaveLower(df, r0, r1), t1 = hn::InterleaveUpper(df, r0, r1);
+    const VF t2 = hn::InterleaveLower(df, r2, r3), t3 = hn::InterleaveUpper(df, r2, r3);
+    a = hn::BitCast(df, hn::InterleaveLower(dd, hn::BitCast(dd, t0), hn::BitCast(dd, t2)));
+    b = hn::BitCast(df, hn::InterleaveUpper(dd, hn::BitCast(dd, t0), hn::BitCast(dd, t2)));
+    c = hn::BitCast(df, hn::InterleaveLower(dd, hn::BitCast(dd, t1), hn::BitCast(dd, t3)));
+    d = hn::BitCast(df, hn::InterleaveUpper(dd, hn::BitCast(dd, t1), hn::BitCast(dd, t3)));
+}
+#endif
+
 HWY_INLINE void gather_quad(const float* base, VI idx, VF& a, VF& b, VF& c, VF& d) {
 #if HWY_TARGET == HWY_AVX2
     HWY_ALIGN int32_t i[8];
     hn::Store(idx, DI(), i);
     auto rows = [&](int l) {
-        return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + 2 * int64_t{i[l]})),
-                                    _mm_loadu_ps(base + 2 * int64_t{i[l + 4]}), 1);
+        return VF{_mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + 2 * int64_t{i[l]})),
+                                       _mm_loadu_ps(base + 2 * int64_t{i[l + 4]}), 1)};
     };
-    const __m256 r0 = rows(0), r1 = rows(1), r2 = rows(2), r3 = rows(3);
-    const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
-    const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
-    a = VF{_mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t2)))};
-    b = VF{_mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t2)))};
-    c = VF{_mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t1), _mm256_castps_pd(t3)))};
-    d = VF{_mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t1), _mm256_castps_pd(t3)))};
+    transpose_quads(rows(0), rows(1), rows(2), rows(3), a, b, c, d);
 #elif HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
     // The same on 16 lanes: four 16-byte loads into each vector (lanes l, l + 4, l + 8,
     // l + 12), then the transpose in each 128-bit block.
@@ -338,15 +347,9 @@ HWY_INLINE void gather_quad(const float* base, VI idx, VF& a, VF& b, VF& c, VF& 
         __m512 r = _mm512_castps128_ps512(_mm_loadu_ps(base + 2 * int64_t{i[l]}));
         r = _mm512_insertf32x4(r, _mm_loadu_ps(base + 2 * int64_t{i[l + 4]}), 1);
         r = _mm512_insertf32x4(r, _mm_loadu_ps(base + 2 * int64_t{i[l + 8]}), 2);
-        return _mm512_insertf32x4(r, _mm_loadu_ps(base + 2 * int64_t{i[l + 12]}), 3);
+        return VF{_mm512_insertf32x4(r, _mm_loadu_ps(base + 2 * int64_t{i[l + 12]}), 3)};
     };
-    const __m512 r0 = rows(0), r1 = rows(1), r2 = rows(2), r3 = rows(3);
-    const __m512 t0 = _mm512_unpacklo_ps(r0, r1), t1 = _mm512_unpackhi_ps(r0, r1);
-    const __m512 t2 = _mm512_unpacklo_ps(r2, r3), t3 = _mm512_unpackhi_ps(r2, r3);
-    a = VF{_mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(t0), _mm512_castps_pd(t2)))};
-    b = VF{_mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(t0), _mm512_castps_pd(t2)))};
-    c = VF{_mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(t1), _mm512_castps_pd(t3)))};
-    d = VF{_mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(t1), _mm512_castps_pd(t3)))};
+    transpose_quads(rows(0), rows(1), rows(2), rows(3), a, b, c, d);
 #else
     gather_pair(base, idx, a, b);
     gather_pair(base + 2, idx, c, d);
