@@ -62,9 +62,9 @@ bool parse_overlap(const std::string& s, OverlapMode* out) {
 }
 
 std::string RenderStats::str() const {
-    char buf[256];
+    char buf[512];
     std::snprintf(buf, sizeof buf,
-                  "%.1f ms (%s), %llu rays, %llu samples (%.1f per ray, %.3fx the samples needed), "
+                  "%.1f ms (%s), %llu rays, %llu samples (%.1f per ray, %.3fx those inside the volumes up to termination), "
                   "%llu subspaces (%llu with one volume), %llu skipped, %llu rays terminated early",
                   seconds * 1e3, simd.c_str(), static_cast<unsigned long long>(rays),
                   static_cast<unsigned long long>(samples),
