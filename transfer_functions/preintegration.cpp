@@ -112,7 +112,7 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
         for (int j = 0; j < t.n; ++j) {
             const double sf = t.lo + dx * i, sb = t.lo + dx * j;
             Acc acc;
-            double mid_c[3];
+            double mid_c[3] = {0, 0, 0};  // (set at the middle sub-step: m >= 1)
             // Sub-steps resolve the attenuation inside the segment (each carries its exact
             // optical depth, so a step in the TF inside a sub-step is not lost).
             const int m = std::clamp(std::abs(i - j), 1, 16);

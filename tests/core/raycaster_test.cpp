@@ -340,7 +340,9 @@ TEST(Subspaces, EmptySpaceCostsNoSamples) {
         EXPECT_EQ(stats.samples, expect) << "gap " << gap << (packets ? ", packets" : ", per ray");
         if (gap > 1) {
             EXPECT_GT(stats.samples_jumped, 0u);  // the empty stretch was jumped, not walked
-            if (!packets) EXPECT_GT(stats.subspaces_skipped, 0u);
+            if (!packets) {
+                EXPECT_GT(stats.subspaces_skipped, 0u);
+            }
         }
     }
 }
