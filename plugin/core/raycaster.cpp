@@ -965,10 +965,9 @@ struct alignas(128) Tracer {
             return;
         }
         const int K = st_->subspace_length;
-        // The vector code writes whole vectors into the slots unchecked: a sample array of
-        // another frame's K (begin_frame re-sizes it) would be written past its end.
-        // An invariant, checked on every thread: a stop, not an exception unwinding one
-        // thread while the others draw.
+        // The vector code writes whole vectors into the slots unchecked, so a sample array
+        // left at another frame's K (begin_frame re-sizes it) would be written past its end.
+        // An invariant: a stop, not an exception unwinding one thread while the others draw.
         if (static_cast<int>(slots.r.size()) < K + Slots::kPad) {
             std::fprintf(stderr, "mvr: internal error: a sample array of %zu slots for K = %d\n", slots.r.size(), K);
             std::abort();
@@ -1641,10 +1640,7 @@ std::atomic<bool> g_forked{false};
 
 class WorkerPool {
 public:
-    WorkerPool() {
-        static const int registered = pthread_atfork(nullptr, nullptr, [] { g_forked.store(true); });
-        (void)registered;
-    }
+    WorkerPool() { pthread_atfork(nullptr, nullptr, [] { g_forked.store(true); }); }  // (one pool)
     ~WorkerPool() {
         if (g_forked.load()) {  // a forked child: the workers are its parent's
             for (auto& t : threads_) t.detach();
