@@ -151,40 +151,45 @@ Outline project_outline(const Camera& cam, int width, int height, const BoxCorne
     return o;
 }
 
-std::vector<ScreenRect> footprint(const Camera& cam, int width, int height,
-                                  const std::vector<BoxCorners>& boxes, int tile, double margin) {
-    std::vector<ScreenRect> out;
-    if (width < 1 || height < 1 || boxes.empty()) return out;
-    tile = std::max(1, tile);
-    const int tx = (width + tile - 1) / tile, ty = (height + tile - 1) / tile;
-    std::vector<char> covered(static_cast<size_t>(tx) * ty, 0);
-    for (const BoxCorners& b : boxes) {
-        Outline o = project_outline(cam, width, height, b);
-        if (o.unbounded) return {ScreenRect{0, 0, width, height}};
+namespace {
+
+// Tile (i, j) of a tx x ty grid is covered by box b when the box's outline, grown by margin,
+// meets it; an unbounded outline covers every tile. Calls cover(b, j tx + i) for each.
+template <typename Cover>
+void cover_tiles(const Camera& cam, int width, int height, const std::vector<BoxCorners>& boxes, int tile,
+                 double margin, int tx, int ty, Cover&& cover) {
+    for (size_t b = 0; b < boxes.size(); ++b) {
+        Outline o = project_outline(cam, width, height, boxes[b]);
+        if (o.unbounded) {
+            for (int t = 0; t < tx * ty; ++t) cover(b, t);
+            continue;
+        }
         // Tiles whose (grown) rectangle meets the bounding box, then the outline.
         const int i0 = std::max(0, static_cast<int>(std::floor((o.lo[0] - margin) / tile)));
         const int i1 = std::min(tx - 1, static_cast<int>(std::floor((o.hi[0] + margin) / tile)));
         const int j0 = std::max(0, static_cast<int>(std::floor((o.lo[1] - margin) / tile)));
         const int j1 = std::min(ty - 1, static_cast<int>(std::floor((o.hi[1] + margin) / tile)));
         for (int j = j0; j <= j1; ++j)
-            for (int i = i0; i <= i1; ++i) {
-                char& c = covered[static_cast<size_t>(j) * tx + i];
-                if (!c && o.meets(i * tile - margin, j * tile - margin, (i + 1) * tile + margin,
-                                  (j + 1) * tile + margin))
-                    c = 1;
-            }
+            for (int i = i0; i <= i1; ++i)
+                if (o.meets(i * tile - margin, j * tile - margin, (i + 1) * tile + margin, (j + 1) * tile + margin))
+                    cover(b, j * tx + i);
     }
-    // Runs of covered tiles per tile row; a run equal to the one below extends its rectangle.
-    std::vector<ScreenRect> open;  // rectangles ending at the current row
+}
+
+// The tiles with in(tile index) as rectangles: runs per tile row, a run equal to the one
+// below extending its rectangle.
+template <typename In>
+std::vector<ScreenRect> merge_tiles(int width, int height, int tile, int tx, int ty, In&& in) {
+    std::vector<ScreenRect> out, open;  // open: rectangles ending at the current row
     for (int j = 0; j < ty; ++j) {
         std::vector<ScreenRect> next;
         for (int i = 0; i < tx;) {
-            if (!covered[static_cast<size_t>(j) * tx + i]) {
+            if (!in(j * tx + i)) {
                 ++i;
                 continue;
             }
             int e = i;
-            while (e < tx && covered[static_cast<size_t>(j) * tx + e]) ++e;
+            while (e < tx && in(j * tx + e)) ++e;
             ScreenRect r{i * tile, j * tile, std::min(width, e * tile), std::min(height, (j + 1) * tile)};
             auto it = std::find_if(open.begin(), open.end(),
                                    [&](const ScreenRect& q) { return q.x0 == r.x0 && q.x1 == r.x1; });
@@ -199,6 +204,39 @@ std::vector<ScreenRect> footprint(const Camera& cam, int width, int height,
         open = std::move(next);
     }
     for (const ScreenRect& q : open) out.push_back(q);
+    return out;
+}
+
+}  // namespace
+
+std::vector<ScreenRect> footprint(const Camera& cam, int width, int height,
+                                  const std::vector<BoxCorners>& boxes, int tile, double margin) {
+    if (width < 1 || height < 1 || boxes.empty()) return {};
+    tile = std::max(1, tile);
+    const int tx = (width + tile - 1) / tile, ty = (height + tile - 1) / tile;
+    std::vector<char> covered(static_cast<size_t>(tx) * ty, 0);
+    cover_tiles(cam, width, height, boxes, tile, margin, tx, ty,
+                [&](size_t, int t) { covered[static_cast<size_t>(t)] = 1; });
+    return merge_tiles(width, height, tile, tx, ty, [&](int t) { return covered[static_cast<size_t>(t)] != 0; });
+}
+
+FootprintRegions footprint_regions(const Camera& cam, int width, int height, const std::vector<BoxCorners>& boxes,
+                                   int tile, double margin) {
+    FootprintRegions out;
+    out.alone.resize(boxes.size());
+    if (width < 1 || height < 1 || boxes.empty()) return out;
+    tile = std::max(1, tile);
+    const int tx = (width + tile - 1) / tile, ty = (height + tile - 1) / tile;
+    // Per tile: the one box covering it, -1 for none, -2 for several.
+    std::vector<int> owner(static_cast<size_t>(tx) * ty, -1);
+    cover_tiles(cam, width, height, boxes, tile, margin, tx, ty, [&](size_t b, int t) {
+        int& o = owner[static_cast<size_t>(t)];
+        o = o == -1 || o == static_cast<int>(b) ? static_cast<int>(b) : -2;
+    });
+    for (size_t b = 0; b < boxes.size(); ++b)
+        out.alone[b] = merge_tiles(width, height, tile, tx, ty,
+                                   [&](int t) { return owner[static_cast<size_t>(t)] == static_cast<int>(b); });
+    out.shared = merge_tiles(width, height, tile, tx, ty, [&](int t) { return owner[static_cast<size_t>(t)] == -2; });
     return out;
 }
 

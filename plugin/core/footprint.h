@@ -65,4 +65,16 @@ std::vector<ScreenRect> footprint(const Camera& camera, int width, int height,
                                   const std::vector<BoxCorners>& boxes, int tile = 8,
                                   double margin = 1.0);
 
+// The same tiles split by what they see: alone[b] the rectangles of the tiles that box b
+// covers and no other box does (every ray there meets box b only, if any), shared those of
+// the tiles two or more boxes cover. Together they are footprint()'s tiles, each once. The
+// GLSL backend draws a volume's alone tiles with that volume's one-volume program and only
+// the shared ones with the multi-volume program.
+struct FootprintRegions {
+    std::vector<std::vector<ScreenRect>> alone;  // per box
+    std::vector<ScreenRect> shared;
+};
+FootprintRegions footprint_regions(const Camera& camera, int width, int height, const std::vector<BoxCorners>& boxes,
+                                   int tile = 8, double margin = 1.0);
+
 }  // namespace mvr

@@ -14,6 +14,9 @@ using namespace mvr;
 
 namespace {
 
+// Pixels the checked cases had in alone and in shared regions (the tests below require both).
+long long g_alone = 0, g_shared = 0;
+
 // Ray (index space) against the box [lo, hi]: the slab test, in double.
 bool hits(const Ray& r, const Mat4& world_to_index, const double lo[3], const double hi[3]) {
     Vec3 o = world_to_index.point(r.origin);
@@ -59,6 +62,23 @@ double check(const Case& c, int w, int h) {
     for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
     std::vector<ScreenRect> rects = footprint(c.cam, w, h, boxes);
     std::vector<int> n = coverage(rects, w, h);
+    // The same tiles split by the boxes that see them (footprint_regions): per pixel, the box
+    // whose alone rectangles hold it (-2: a shared one, -1: none).
+    const FootprintRegions reg = footprint_regions(c.cam, w, h, boxes);
+    EXPECT_EQ(reg.alone.size(), boxes.size());
+    std::vector<int> owner(static_cast<size_t>(w) * h, -1);
+    {
+        std::vector<ScreenRect> all = reg.shared;
+        for (const auto& a : reg.alone) all.insert(all.end(), a.begin(), a.end());
+        EXPECT_EQ(coverage(all, w, h), n) << "the regions are not the footprint's tiles, each once";
+        auto mark = [&](const std::vector<ScreenRect>& rs, int who) {
+            for (const ScreenRect& r : rs)
+                for (int y = r.y0; y < r.y1; ++y)
+                    for (int x = r.x0; x < r.x1; ++x) owner[static_cast<size_t>(y) * w + x] = who;
+        };
+        mark(reg.shared, -2);
+        for (size_t b = 0; b < reg.alone.size(); ++b) mark(reg.alone[b], static_cast<int>(b));
+    }
     RayGenerator rg(c.cam, w, h);
     std::vector<Outline> outlines;
     for (const BoxCorners& b : boxes) outlines.push_back(project_outline(c.cam, w, h, b));
@@ -90,6 +110,13 @@ double check(const Case& c, int w, int h) {
                                   << " but outside the outline";
                 }
             }
+            // A pixel drawn by box b's one-volume program sees no other box.
+            const int who = owner[static_cast<size_t>(y) * w + x];
+            for (size_t b = 0; b < c.index_to_world.size(); ++b)
+                if (who >= 0 && static_cast<int>(b) != who && hits(r, inverse(c.index_to_world[b]), c.lo, c.hi))
+                    ADD_FAILURE() << "pixel " << x << "," << y << " is box " << who << "'s alone but sees box " << b;
+            g_alone += who >= 0;
+            g_shared += who == -2;
             if (any) {
                 ++hit;
                 EXPECT_EQ(k, 1) << "pixel " << x << "," << y << " sees a box but is not drawn";
@@ -124,6 +151,41 @@ TEST(Footprint, CoversEveryPixelThatSeesABoxOnceAndLittleElse) {
         SCOPED_TRACE("trial " + std::to_string(trial));
         check(c, 96 + trial % 5, 80);
     }
+    // Overlapping and separate boxes among the trials: both kinds of region were checked.
+    EXPECT_GT(g_alone, 0);
+    EXPECT_GT(g_shared, 0);
+}
+
+TEST(Footprint, RegionsSplitSeparateBoxesFromOverlappingOnes) {
+    // Two boxes far apart: every tile is one box's alone, none shared.
+    Case c;
+    c.cam.focal_point = {0, 0, 0};
+    c.cam.position = {0, 0, 400};
+    c.cam.view_up = {0, 1, 0};
+    c.index_to_world = {Mat4::translate(Vec3{-90, -90, 0}), Mat4::translate(Vec3{70, 70, 0})};
+    check(c, 256, 256);
+    std::vector<BoxCorners> boxes;
+    for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
+    FootprintRegions reg = footprint_regions(c.cam, 256, 256, boxes);
+    EXPECT_TRUE(reg.shared.empty());
+    EXPECT_FALSE(reg.alone[0].empty());
+    EXPECT_FALSE(reg.alone[1].empty());
+    // The same box twice: nothing is alone.
+    boxes[1] = boxes[0];
+    reg = footprint_regions(c.cam, 256, 256, boxes);
+    EXPECT_TRUE(reg.alone[0].empty());
+    EXPECT_TRUE(reg.alone[1].empty());
+    EXPECT_FALSE(reg.shared.empty());
+    // A box reaching behind the camera covers the viewport: shared wherever the other is.
+    Case p = c;
+    p.index_to_world = {Mat4::translate(Vec3{-10, -5, 390}), Mat4::translate(Vec3{70, 70, 0})};
+    check(p, 64, 64);
+    boxes.clear();
+    for (const Mat4& m : p.index_to_world) boxes.push_back(box_corners(m, p.lo, p.hi));
+    reg = footprint_regions(p.cam, 64, 64, boxes);
+    EXPECT_FALSE(reg.shared.empty());
+    EXPECT_FALSE(reg.alone[0].empty());
+    EXPECT_TRUE(reg.alone[1].empty());
 }
 
 TEST(Footprint, LeavesOutWhatNoVolumeProjectsTo) {

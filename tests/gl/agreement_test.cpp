@@ -307,6 +307,36 @@ TEST_F(GlTest, DrawsOnlyWhereTheVolumesProject) {
     EXPECT_GT(c.pixels_drawn, 0);
     EXPECT_LT(c.pixels_drawn, c.viewport_pixels / 2) << "the footprint left nothing out";
     EXPECT_NE(c.str().find("of the viewport"), std::string::npos);
+    // The cubes' footprints are apart (but for a tile where two meet, grown by their margins):
+    // almost every tile runs a one-volume program.
+    EXPECT_GT(c.pixels_alone, c.pixels_drawn * 9 / 10);
+    EXPECT_GE(c.alone_compiles, 1);
+    EXPECT_NE(c.str().find("one-volume program"), std::string::npos);
+}
+
+// Where volumes overlap on screen the multi-volume program runs, elsewhere each volume's
+// one-volume program: the picture is the CPU's either way, and the one-volume programs are
+// built once (a camera move or a transfer-function edit builds nothing).
+TEST_F(GlTest, TilesOfOneVolumeRunItsOneVolumeProgram) {
+    Scene s = cubes(3, 32, -0.5, OverlapMode::Extinction);
+    gl::GlRenderer r;
+    Image gl = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
+    Image cpu = render_cpu(s.plan.volumes, s.camera, s.plan.settings);
+    expect_close(gl, cpu, {5e-6, 5e-4}, "three cubes at 50% overlap");
+    const gl::GlCounters& c = r.counters();
+    EXPECT_GT(c.pixels_alone, 0) << "the outer cubes have tiles of their own";
+    EXPECT_LT(c.pixels_alone, c.pixels_drawn) << "the overlaps run the multi-volume program";
+    const int built = c.alone_compiles;
+    EXPECT_GE(built, 1);
+    Camera moved = s.camera;
+    moved.position = moved.position + Vec3{3, -2, 1};
+    Image gl2 = r.render_image(context(), s.plan.volumes, moved, s.plan.settings);
+    expect_close(gl2, render_cpu(s.plan.volumes, moved, s.plan.settings), {5e-6, 5e-4}, "camera moved");
+    s.plan.volumes[0].tf.opacity = {{0, 0.0}, {1, 0.5}};
+    Image gl3 = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
+    expect_close(gl3, render_cpu(s.plan.volumes, s.camera, s.plan.settings), {5e-6, 5e-4}, "TF edited");
+    EXPECT_EQ(c.alone_compiles, built);
+    EXPECT_EQ(c.compiles, 1);
 }
 
 // More volumes than VTK's 10 ports, each with its own mask, all in one atlas page.

@@ -115,7 +115,7 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
         }
     if (stats) {
         double second = frame();
-        char buf[256];
+        char buf[512];
         std::snprintf(buf, sizeof buf,
                       "gl: first frame %.1f ms (program build, uploads), second frame %.1f ms; "
                       "%d program(s) compiled; drew %.0f%% of the viewport (the tiles the volumes "
@@ -123,6 +123,13 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
                       first * 1e3, second * 1e3, mapper->GetNumberOfShaderCompiles(),
                       100.0 * mapper->GetLastDrawnFraction());
         *stats = buf;
+        if (mapper->GetNumberOfOneVolumeCompiles() > 0) {
+            std::snprintf(buf, sizeof buf,
+                          "; %.0f%% of that by one-volume programs (%d compiled; tiles that one volume "
+                          "alone projects to)",
+                          100.0 * mapper->GetLastAloneFraction(), mapper->GetNumberOfOneVolumeCompiles());
+            *stats += buf;
+        }
     }
     if (!log.out->errors.empty()) fail("gl backend: " + log.out->errors);
     return out;

@@ -28,14 +28,20 @@
 namespace mvr::gl {
 
 std::string GlCounters::str() const {
-    return std::to_string(compiles) + " program(s) compiled, " + std::to_string(cache_hits) +
+    return std::to_string(compiles) + " program(s) compiled" +
+           (alone_compiles > 0 ? " (and " + std::to_string(alone_compiles) + " one-volume program(s))" : std::string()) +
+           ", " + std::to_string(cache_hits) +
            " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
            std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
            " table upload(s), " + std::to_string(preintegration_builds) +
            " pre-integration table build(s), " + std::to_string(draws) + " draw(s)" +
            (viewport_pixels > 0
                 ? ", the last over " + std::to_string(pixels_drawn * 100 / viewport_pixels) +
-                      "% of the viewport (the tiles the volumes project to)"
+                      "% of the viewport (the tiles the volumes project to)" +
+                      (pixels_alone > 0 && pixels_drawn > 0
+                           ? ", " + std::to_string(pixels_alone * 100 / pixels_drawn) +
+                                 "% of that by one-volume programs (tiles one volume alone projects to)"
+                           : std::string())
                 : std::string());
 }
 
@@ -226,6 +232,9 @@ struct GlRenderer::Impl {
     std::unordered_map<uint64_t, Program> programs;
     Program* program = nullptr;
     ProgramPlan plan;
+    // Several volumes: per volume, its one-volume program (the plan with that volume only),
+    // for the tiles only it projects to; made at the first draw that has such tiles.
+    std::vector<Program*> alone;
     bool have_plan = false;
     std::string source;
 
@@ -250,6 +259,7 @@ struct GlRenderer::Impl {
     void update_preintegration(const std::vector<const RenderVolume*>& vols,
                                const RenderSettings& st);
     void select_program();
+    Program* program_for(const ProgramPlan& p, std::string* source_out, int* compiles);
 };
 
 void GlRenderer::Impl::release_data(vtkWindow* win) {
@@ -282,6 +292,7 @@ void GlRenderer::Impl::release_all(vtkWindow* win) {
     }
     programs.clear();
     program = nullptr;
+    alone.clear();
     have_plan = false;
     source.clear();
     if (no_depth && win) no_depth->ReleaseGraphicsResources(win);
@@ -553,30 +564,43 @@ void GlRenderer::Impl::update_preintegration(const std::vector<const RenderVolum
     ++counters.table_uploads;
 }
 
-void GlRenderer::Impl::select_program() {
-    std::string src = fragment_source(plan);
+// The program of plan p, from the cache or compiled (counted in *compiles); its source in
+// *source_out when given.
+GlRenderer::Impl::Program* GlRenderer::Impl::program_for(const ProgramPlan& p, std::string* source_out,
+                                                         int* compiles) {
+    std::string src = fragment_source(p);
     uint64_t key = source_hash(src);
     auto it = programs.find(key);
     if (it != programs.end() && it->second.source == src) {
-        if (program != &it->second) ++counters.cache_hits;
-        program = &it->second;
-        source = std::move(src);
-        return;
+        if (source_out) *source_out = std::move(src);
+        return &it->second;
     }
-    Program p;
-    p.source = src;
+    Program np;
+    np.source = src;
     // The default vertex shader of the quad helper passes the full-viewport quad through.
-    p.quad = std::make_unique<vtkOpenGLQuadHelper>(context, nullptr, p.source.c_str(), "");
-    ++counters.compiles;
-    if (!p.quad->Program || !p.quad->Program->GetCompiled()) {
-        p.quad->ReleaseGraphicsResources(context);
+    np.quad = std::make_unique<vtkOpenGLQuadHelper>(context, nullptr, np.source.c_str(), "");
+    ++*compiles;
+    if (!np.quad->Program || !np.quad->Program->GetCompiled()) {
+        np.quad->ReleaseGraphicsResources(context);
         fail("GL backend: the generated GLSL program did not compile (VTK logged the error)");
     }
     Program& slot = programs[key];
-    if (slot.quad) slot.quad->ReleaseGraphicsResources(context);  // hash collision: replace
-    slot = std::move(p);
-    program = &slot;
-    source = std::move(src);
+    if (slot.quad) {  // hash collision: replace (and forget every pointer to the old one)
+        slot.quad->ReleaseGraphicsResources(context);
+        for (Program*& a : alone)
+            if (a == &slot) a = nullptr;
+    }
+    slot = std::move(np);
+    if (source_out) *source_out = std::move(src);
+    return &slot;
+}
+
+void GlRenderer::Impl::select_program() {
+    const int before = counters.compiles;
+    Program* p = program_for(plan, &source, &counters.compiles);
+    if (counters.compiles == before && program != p) ++counters.cache_hits;
+    program = p;
+    alone.assign(plan.multi() ? plan.volumes.size() : 0, nullptr);
 }
 
 GlRenderer::GlRenderer() : impl_(new Impl) {}
@@ -787,9 +811,6 @@ void GlRenderer::draw(const GlView& view) {
     if (!has_volumes() || !m.program) return;
     if (view.size[0] < 1 || view.size[1] < 1) return;
     vtkOpenGLRenderWindow* win = m.context;
-    vtkShaderProgram* prog = m.program->quad->Program;
-    win->GetShaderCache()->ReadyShaderProgram(prog);
-    if (!prog->GetCompiled()) fail("GL backend: the program is not usable");
 
     // Camera frame as RayGenerator builds it (double precision, then float uniforms).
     const Camera& cam = view.camera;
@@ -804,45 +825,68 @@ void GlRenderer::draw(const GlView& view) {
     double along = dot(centre - cam.position, fwd);
     const double t_ref = along > 0 && std::isfinite(along) ? std::floor(along / ds) * ds : 0.0;
     const Vec3 ref = cam.position + fwd * t_ref;
-    prog->SetUniformf("mvrTRef", static_cast<float>(t_ref));
-    prog->SetUniform3f("mvrCamForward", v3(fwd).data());
-    prog->SetUniform3f("mvrCamRight", v3(right * half_w).data());
-    prog->SetUniform3f("mvrCamUp", v3(up * half_h).data());
-    prog->SetUniformi("mvrParallel", cam.parallel ? 1 : 0);
-    const float vs[2] = {float(view.size[0]), float(view.size[1])};
-    prog->SetUniform2f("mvrViewportSize", vs);
-    prog->SetUniformf("mvrDs", static_cast<float>(m.settings.sample_distance));
-    const double term = m.settings.termination;
-    prog->SetUniformf("mvrTauStop", term >= 1.0 ? 1e30f : static_cast<float>(-std::log1p(-std::max(0.0, term))));
 
-    // Textures: grids, mask pages, tables, depth; each on its own unit.
+    // What each program draws. One volume: its program over the tiles it projects to. Several:
+    // the tiles that one volume alone projects to with that volume's one-volume program (a ray
+    // there meets no other volume, so the multi-volume code -- the selector, the sample array,
+    // the overlap sections, the other volumes' set-up -- cannot be needed; on llvmpipe a
+    // fragment runs all of its program's code), the tiles several project to with the plan's
+    // program. The tiles are disjoint, so each pixel is drawn once.
+    struct Pass {
+        Impl::Program* program;
+        int volume;  // the one volume of a one-volume pass; -1: the plan's program
+        std::vector<ScreenRect> rects;
+        GLint first = 0, count = 0;
+    };
+    std::vector<Pass> passes;
+    std::vector<BoxCorners> boxes;
+    for (const VolumeParams& p : m.params) boxes.push_back(p.corners);
+    if (m.plan.multi()) {
+        FootprintRegions reg = footprint_regions(cam, view.size[0], view.size[1], boxes);
+        for (size_t i = 0; i < reg.alone.size() && i < m.alone.size(); ++i) {
+            if (reg.alone[i].empty()) continue;
+            if (!m.alone[i]) {
+                ProgramPlan one = m.plan;
+                one.volumes = {m.plan.volumes[i]};
+                m.alone[i] = m.program_for(one, nullptr, &m.counters.alone_compiles);
+            }
+            passes.push_back({m.alone[i], static_cast<int>(i), std::move(reg.alone[i])});
+        }
+        passes.push_back({m.program, -1, std::move(reg.shared)});
+    } else {
+        passes.push_back({m.program, -1, footprint(cam, view.size[0], view.size[1], boxes)});
+    }
+    // Two triangles per rectangle, every pass's in one vertex buffer.
+    std::vector<float> verts;
+    long long pixels = 0, alone_pixels = 0;
+    for (Pass& ps : passes) {
+        ps.first = static_cast<GLint>(verts.size() / 4);
+        for (const ScreenRect& r : ps.rects) {
+            pixels += r.pixels();
+            if (ps.volume >= 0) alone_pixels += r.pixels();
+            const float x0 = float(r.x0) / view.size[0], x1 = float(r.x1) / view.size[0];
+            const float y0 = float(r.y0) / view.size[1], y1 = float(r.y1) / view.size[1];
+            for (auto [x, y] : {std::pair{x0, y0}, {x1, y0}, {x1, y1}, {x0, y0}, {x1, y1}, {x0, y1}})
+                verts.insert(verts.end(), {2 * x - 1, 2 * y - 1, x, y});
+        }
+        ps.count = static_cast<GLint>(verts.size() / 4) - ps.first;
+    }
+    m.counters.pixels_drawn = pixels;
+    m.counters.pixels_alone = alone_pixels;
+    m.counters.viewport_pixels = static_cast<long long>(view.size[0]) * view.size[1];
+
+    // Textures: grids, mask pages, tables, depth; each on its own unit, for every pass.
     std::vector<vtkTextureObject*> active;
+    std::vector<std::pair<std::string, int>> samplers;
     auto bind = [&](vtkTextureObject* t, const std::string& name) {
         t->Activate();
         active.push_back(t);
-        prog->SetUniformi(name.c_str(), t->GetTextureUnit());
+        samplers.emplace_back(name, t->GetTextureUnit());
     };
-    for (size_t g = 0; g < m.grid_order.size(); ++g) {
-        const Grid& grid = *m.grids[m.grid_order[g]].grid;
-        bind(m.grids[m.grid_order[g]].tex, uname("mvrGrid", g));
-        const float inv[3] = {1.0f / grid.dims[0], 1.0f / grid.dims[1], 1.0f / grid.dims[2]};
-        const float size[3] = {float(grid.dims[0]), float(grid.dims[1]), float(grid.dims[2])};
-        prog->SetUniform3f(uname("mvrGridInvSize", g).c_str(), inv);
-        prog->SetUniform3f(uname("mvrGridSize", g).c_str(), size);
-    }
-    for (size_t p = 0; p < m.pages.size(); ++p) {
-        bind(m.pages[p], uname("mvrMaskPage", p));
-        const auto& s = m.atlas.pages[p];
-        const float inv[3] = {1.0f / s[0], 1.0f / s[1], 1.0f / s[2]};
-        prog->SetUniform3f(uname("mvrMaskPageInvSize", p).c_str(), inv);
-    }
+    for (size_t g = 0; g < m.grid_order.size(); ++g) bind(m.grids[m.grid_order[g]].tex, uname("mvrGrid", g));
+    for (size_t p = 0; p < m.pages.size(); ++p) bind(m.pages[p], uname("mvrMaskPage", p));
     bind(m.table_tex, "mvrTables");
-    if (m.plan.preintegration() && m.pre_tex) {
-        bind(m.pre_tex, "mvrPreTables");
-        const float inv[2] = {1.0f / m.pre_size[0], 1.0f / m.pre_size[1]};
-        prog->SetUniform2f("mvrPreInvSize", inv);
-    }
-    prog->SetUniformi("mvrTableWidth", m.table_width);
+    if (m.plan.preintegration() && m.pre_tex) bind(m.pre_tex, "mvrPreTables");
     vtkTextureObject* depth = view.depth;
     if (!depth) {
         // Samplers of different types may not share a unit, so the depth sampler always gets
@@ -856,12 +900,8 @@ void GlRenderer::draw(const GlView& view) {
         depth = m.no_depth;
     }
     bind(depth, "mvrDepth");
-    prog->SetUniformi("mvrUseDepth", view.depth ? 1 : 0);
-    float ndc[16];
-    col_major(Mat4::translate(cam.position * -1.0) * view.ndc_to_world, ndc);
-    prog->SetUniformMatrix4x4("mvrNdcToCamera", ndc);
-
-    if (m.plan.is_generic()) {
+    const bool generic_pass = m.plan.is_generic() && passes.back().count > 0;
+    if (generic_pass) {
         // A row of kVolumeTexels RGBA texels per volume (layout: shaders/generic.glsl). The
         // reference point moves with the camera, so the rows are written every frame (a few
         // kilobytes for 100 volumes).
@@ -916,31 +956,71 @@ void GlRenderer::draw(const GlView& view) {
         if (!m.volume_tex->Create2DFromRaw(kVolumeTexels, n, 4, VTK_FLOAT, rows.data()))
             fail("GL backend: could not write the volume parameters");
         bind(m.volume_tex, "mvrVolumes");
-    } else {
-        for (size_t i = 0; i < m.params.size(); ++i) {
+    }
+    float ndc[16];
+    col_major(Mat4::translate(cam.position * -1.0) * view.ndc_to_world, ndc);
+
+    // A pass's uniforms: the camera, the samplers, and its volumes' parameters (a one-volume
+    // pass's volume is the program's volume 0).
+    auto set_uniforms = [&](vtkShaderProgram* prog, int only) {
+        prog->SetUniformf("mvrTRef", static_cast<float>(t_ref));
+        prog->SetUniform3f("mvrCamForward", v3(fwd).data());
+        prog->SetUniform3f("mvrCamRight", v3(right * half_w).data());
+        prog->SetUniform3f("mvrCamUp", v3(up * half_h).data());
+        prog->SetUniformi("mvrParallel", cam.parallel ? 1 : 0);
+        const float vs[2] = {float(view.size[0]), float(view.size[1])};
+        prog->SetUniform2f("mvrViewportSize", vs);
+        prog->SetUniformf("mvrDs", static_cast<float>(m.settings.sample_distance));
+        const double term = m.settings.termination;
+        prog->SetUniformf("mvrTauStop", term >= 1.0 ? 1e30f : static_cast<float>(-std::log1p(-std::max(0.0, term))));
+        for (const auto& [name, unit] : samplers) prog->SetUniformi(name.c_str(), unit);
+        for (size_t g = 0; g < m.grid_order.size(); ++g) {
+            const Grid& grid = *m.grids[m.grid_order[g]].grid;
+            const float inv[3] = {1.0f / grid.dims[0], 1.0f / grid.dims[1], 1.0f / grid.dims[2]};
+            const float size[3] = {float(grid.dims[0]), float(grid.dims[1]), float(grid.dims[2])};
+            prog->SetUniform3f(uname("mvrGridInvSize", g).c_str(), inv);
+            prog->SetUniform3f(uname("mvrGridSize", g).c_str(), size);
+        }
+        for (size_t p = 0; p < m.pages.size(); ++p) {
+            const auto& s = m.atlas.pages[p];
+            const float inv[3] = {1.0f / s[0], 1.0f / s[1], 1.0f / s[2]};
+            prog->SetUniform3f(uname("mvrMaskPageInvSize", p).c_str(), inv);
+        }
+        if (m.plan.preintegration() && m.pre_tex) {
+            const float inv[2] = {1.0f / m.pre_size[0], 1.0f / m.pre_size[1]};
+            prog->SetUniform2f("mvrPreInvSize", inv);
+        }
+        prog->SetUniformi("mvrTableWidth", m.table_width);
+        prog->SetUniformi("mvrUseDepth", view.depth ? 1 : 0);
+        prog->SetUniformMatrix4x4("mvrNdcToCamera", ndc);
+        if (only < 0 && m.plan.is_generic()) return;  // the volumes' rows (mvrVolumes)
+        const size_t i0 = only < 0 ? 0 : static_cast<size_t>(only);
+        const size_t i1 = only < 0 ? m.params.size() : i0 + 1;
+        for (size_t i = i0; i < i1; ++i) {
+            const size_t u = i - i0;  // the volume's index in the program
             VolumeParams& p = m.params[i];
-            prog->SetUniformMatrix3x3(uname("mvrIndexMat", i).c_str(), p.index_mat);
-            prog->SetUniform3f(uname("mvrRayO", i).c_str(), v3(p.world_to_index.point(ref)).data());
-            prog->SetUniform3f(uname("mvrBoxLo", i).c_str(), p.lo);
-            prog->SetUniform3f(uname("mvrBoxHi", i).c_str(), p.hi);
-            prog->SetUniform4f(uname("mvrLut", i).c_str(), p.lut);
-            prog->SetUniform2i(uname("mvrLutRows", i).c_str(), p.rows);
-            prog->SetUniformi(uname("mvrLutDepthRow", i).c_str(), p.rows[2]);
-            prog->SetUniformf(uname("mvrUnit", i).c_str(), p.unit);
+            prog->SetUniformMatrix3x3(uname("mvrIndexMat", u).c_str(), p.index_mat);
+            prog->SetUniform3f(uname("mvrRayO", u).c_str(), v3(p.world_to_index.point(ref)).data());
+            prog->SetUniform3f(uname("mvrBoxLo", u).c_str(), p.lo);
+            prog->SetUniform3f(uname("mvrBoxHi", u).c_str(), p.hi);
+            prog->SetUniform4f(uname("mvrLut", u).c_str(), p.lut);
+            prog->SetUniform2i(uname("mvrLutRows", u).c_str(), p.rows);
+            prog->SetUniformi(uname("mvrLutDepthRow", u).c_str(), p.rows[2]);
+            prog->SetUniformf(uname("mvrUnit", u).c_str(), p.unit);
             if (p.pre) {
-                prog->SetUniform4f(uname("mvrPreTable", i).c_str(), p.pre_table);
-                prog->SetUniform4f(uname("mvrPreRange", i).c_str(), p.pre_range);
-                prog->SetUniform3f(uname("mvrPreColorLo", i).c_str(), p.pre_lo);
-                prog->SetUniform3f(uname("mvrPreColorHi", i).c_str(), p.pre_hi);
-                prog->SetUniform2f(uname("mvrRescale", i).c_str(), p.rescale);
+                prog->SetUniform4f(uname("mvrPreTable", u).c_str(), p.pre_table);
+                prog->SetUniform4f(uname("mvrPreRange", u).c_str(), p.pre_range);
+                prog->SetUniform3f(uname("mvrPreColorLo", u).c_str(), p.pre_lo);
+                prog->SetUniform3f(uname("mvrPreColorHi", u).c_str(), p.pre_hi);
+                prog->SetUniform2f(uname("mvrRescale", u).c_str(), p.rescale);
             }
             if (p.mask) {
-                prog->SetUniform3f(uname("mvrMaskLo", i).c_str(), p.mask_lo);
-                prog->SetUniform3f(uname("mvrMaskMax", i).c_str(), p.mask_max);
-                prog->SetUniform3f(uname("mvrMaskOffset", i).c_str(), p.mask_offset);
+                prog->SetUniform3f(uname("mvrMaskLo", u).c_str(), p.mask_lo);
+                prog->SetUniform3f(uname("mvrMaskMax", u).c_str(), p.mask_max);
+                prog->SetUniform3f(uname("mvrMaskOffset", u).c_str(), p.mask_offset);
             }
         }
-    }
+    };
 
     vtkOpenGLState* gs = win->GetState();
     vtkOpenGLState::ScopedglEnableDisable blend(gs, GL_BLEND);
@@ -952,21 +1032,6 @@ void GlRenderer::draw(const GlView& view) {
     gs->vtkglDepthMask(GL_FALSE);
     // Premultiplied colour over what is in the framebuffer: C + (1 - A) dst.
     gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-    // Only the tiles some volume projects to: two triangles per rectangle of footprint().
-    std::vector<BoxCorners> boxes;
-    for (const VolumeParams& p : m.params) boxes.push_back(p.corners);
-    const std::vector<ScreenRect> rects = footprint(cam, view.size[0], view.size[1], boxes);
-    std::vector<float> verts;
-    long long pixels = 0;
-    for (const ScreenRect& r : rects) {
-        pixels += r.pixels();
-        const float x0 = float(r.x0) / view.size[0], x1 = float(r.x1) / view.size[0];
-        const float y0 = float(r.y0) / view.size[1], y1 = float(r.y1) / view.size[1];
-        for (auto [x, y] : {std::pair{x0, y0}, {x1, y0}, {x1, y1}, {x0, y0}, {x1, y1}, {x0, y1}})
-            verts.insert(verts.end(), {2 * x - 1, 2 * y - 1, x, y});
-    }
-    m.counters.pixels_drawn = pixels;
-    m.counters.viewport_pixels = static_cast<long long>(view.size[0]) * view.size[1];
     if (!verts.empty()) {
         if (!m.footprint_vbo) {
             m.footprint_vbo = vtkSmartPointer<vtkOpenGLBufferObject>::New();
@@ -974,24 +1039,31 @@ void GlRenderer::draw(const GlView& view) {
         }
         if (!m.footprint_vbo->Upload(verts, vtkOpenGLBufferObject::ArrayBuffer))
             fail("GL backend: could not upload the footprint's vertices");
-        Impl::Program& pr = *m.program;
-        if (!pr.footprint_vao) {
-            pr.footprint_vao = vtkSmartPointer<vtkOpenGLVertexArrayObject>::New();
-            pr.footprint_vao->Bind();
-            const int stride = 4 * sizeof(float);
-            if (!pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "ndCoordIn", 0, stride,
-                                                     VTK_FLOAT, 2, false) ||
-                !pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "texCoordIn",
-                                                     2 * sizeof(float), stride, VTK_FLOAT, 2, false)) {
-                pr.footprint_vao->Release();
-                pr.footprint_vao = nullptr;
-                fail("GL backend: could not bind the footprint's vertices to the program");
+        for (const Pass& ps : passes) {
+            if (ps.count == 0) continue;
+            Impl::Program& pr = *ps.program;
+            vtkShaderProgram* prog = pr.quad->Program;
+            win->GetShaderCache()->ReadyShaderProgram(prog);
+            if (!prog->GetCompiled()) fail("GL backend: the program is not usable");
+            set_uniforms(prog, ps.volume);
+            if (!pr.footprint_vao) {
+                pr.footprint_vao = vtkSmartPointer<vtkOpenGLVertexArrayObject>::New();
+                pr.footprint_vao->Bind();
+                const int stride = 4 * sizeof(float);
+                if (!pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "ndCoordIn", 0, stride,
+                                                         VTK_FLOAT, 2, false) ||
+                    !pr.footprint_vao->AddAttributeArray(prog, m.footprint_vbo, "texCoordIn",
+                                                         2 * sizeof(float), stride, VTK_FLOAT, 2, false)) {
+                    pr.footprint_vao->Release();
+                    pr.footprint_vao = nullptr;
+                    fail("GL backend: could not bind the footprint's vertices to the program");
+                }
+            } else {
+                pr.footprint_vao->Bind();
             }
-        } else {
-            pr.footprint_vao->Bind();
+            glDrawArrays(GL_TRIANGLES, ps.first, ps.count);
+            pr.footprint_vao->Release();
         }
-        glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(verts.size() / 4));
-        pr.footprint_vao->Release();
     }
     for (auto it = active.rbegin(); it != active.rend(); ++it) (*it)->Deactivate();
     ++m.counters.draws;
