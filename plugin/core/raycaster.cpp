@@ -1979,18 +1979,20 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                     }
                     in_row[y - y0] = m;
                 }
+                // Every pixel is written: 0 unless a ray draws it (whole rows, before the rays).
+                for (int y = y0; y < y1; ++y) std::fill(img.pixel(x0, y), img.pixel(x0, y) + 4 * (x1 - x0), 0.0f);
                 // Blocks of bw x bh pixels: one packet each on the packet path, else one ray
-                // at a time.
+                // at a time; only the pixels of the rows' spans (their bits, in order).
+                const uint32_t bw_bits = bw >= 32 ? ~0u : (1u << bw) - 1;
                 for (int by = y0; by < y1; by += bh)
                     for (int bx = x0; bx < x1; bx += bw) {
                         int nb = 0;
                         kernel::RayBlock& b = tr.block;
                         for (int y = by; y < std::min(y1, by + bh); ++y)
-                            for (int x = bx; x < std::min(x1, bx + bw); ++x) {
-                                // Every pixel is written: 0 unless a ray draws it.
+                            for (uint32_t m = (in_row[y - y0] >> (bx - x0)) & bw_bits; m; m &= m - 1) {
+                                const int x = bx + __builtin_ctz(m);
+                                if (x >= x1) break;
                                 float* out = img.pixel(x, y);
-                                out[0] = out[1] = out[2] = out[3] = 0.0f;
-                                if (!((in_row[y - y0] >> (x - x0)) & 1u)) continue;
                                 ++n;
                                 const double tmax = depth.t_max
                                                         ? depth.t_max[static_cast<size_t>(y) * st.width + x]
