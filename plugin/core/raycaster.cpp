@@ -1828,6 +1828,11 @@ PixelRect outline_rect(const Outline& o, int w, int h) {
 
 struct FrameBuffer::Scratch {
     std::vector<std::unique_ptr<Tracer>> tracers;  // one per thread of the last frames
+    // The tile lists of render_cpu: per tile the volumes whose rectangle touches it, the tiles
+    // whose list is not empty, what to do per tile and the tiles to do.
+    std::vector<std::vector<int>> tile_volumes;
+    std::vector<int> listed, todo;
+    std::vector<uint8_t> work;
 };
 FrameBuffer::FrameBuffer() = default;
 FrameBuffer::~FrameBuffer() = default;
@@ -1915,19 +1920,34 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                 outlines.push_back(project_outline(camera, st.width, st.height, box_corners(v.index_to_world(), lo, hi)));
                 rects.push_back(outline_rect(outlines.back(), st.width, st.height));
             }
-    std::vector<std::vector<int>> tile_volumes(static_cast<size_t>(tw) * th);
+    // The lists are the FrameBuffer's, kept between frames with their capacity (a list per
+    // tile allocated and freed every frame took 3 us of a 100 us frame at 3 cubes 8 apart):
+    // only the tiles listed in the last frame are emptied.
+    FrameBuffer::Scratch& sc = *fb.scratch_;
+    std::vector<std::vector<int>>& tile_volumes = sc.tile_volumes;
+    if (tile_volumes.size() != static_cast<size_t>(tw) * th) {
+        tile_volumes.assign(static_cast<size_t>(tw) * th, {});
+        sc.listed.clear();
+    }
+    for (int t : sc.listed) tile_volumes[static_cast<size_t>(t)].clear();
+    sc.listed.clear();
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
         if (q.x1 < q.x0 || q.y1 < q.y0) continue;
         for (int ty = q.y0 / kTile; ty <= q.y1 / kTile; ++ty)
-            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx)
-                tile_volumes[static_cast<size_t>(ty) * tw + tx].push_back(i);
+            for (int tx = q.x0 / kTile; tx <= q.x1 / kTile; ++tx) {
+                std::vector<int>& l = tile_volumes[static_cast<size_t>(ty) * tw + tx];
+                if (l.empty()) sc.listed.push_back(ty * tw + tx);
+                l.push_back(i);
+            }
     }
     // Per tile: 1 = traced, 2 = to clear (drawn before, no volume now), 0 = nothing to do.
     // The threads share out only the tiles with work (a small scene has a few dozen of the
     // 1024 of a 512 x 512 frame).
-    std::vector<uint8_t> work(tile_volumes.size());
-    std::vector<int> todo;
+    std::vector<uint8_t>& work = sc.work;
+    work.assign(tile_volumes.size(), 0);
+    std::vector<int>& todo = sc.todo;
+    todo.clear();
     for (size_t t = 0; t < work.size(); ++t) {
         const bool drawn = !tile_volumes[t].empty();
         work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;
