@@ -879,15 +879,19 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         hi[l] = static_cast<int32_t>(q.k1 - base);
         bits[l] = static_cast<int32_t>(q.bits);
     };
-    for (int l = 0; l < p.lanes; ++l) {
-        at[l] = p.first[l];
-        p.terminated[l] = false;
-        if (p.first[l] < p.first[l + 1]) {
-            enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
-            live[l] = -1;
-            more[l] = p.first[l] + 1 < p.first[l + 1] ? -1 : 0;
+    for (int l = 0; l < p.lanes; ++l) p.terminated[l] = false;
+    // Every lane with one stretch, its ray through the packet's one volume (most packets): the
+    // lanes' state is their first and last sample in the lane arrays, no per-lane pass.
+    const bool one_stretch = kOne && p.one_stretch;
+    if (!one_stretch)
+        for (int l = 0; l < p.lanes; ++l) {
+            at[l] = p.first[l];
+            if (p.first[l] < p.first[l + 1]) {
+                enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
+                live[l] = -1;
+                more[l] = p.first[l] + 1 < p.first[l + 1] ? -1 : 0;
+            }
         }
-    }
     // Volumes in their order in the scene: the sequential mode combines them in that order.
     int ord[kMaxPacketVolumes];
     for (int j = 0; j < nv; ++j) ord[j] = j;
@@ -904,6 +908,13 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
     VI vmore = hn::Load(di, more);
+    if (one_stretch) {  // (no lane goes on to a next stretch, so the arrays stay unused)
+        const auto in = hn::Lt(hn::Iota(di, 0), hn::Set(di, p.lanes));
+        vlive = hn::VecFromMask(di, in);
+        vk = hn::IfThenElseZero(in, hn::LoadU(di, I));
+        vhi = hn::IfThenElse(in, hn::LoadU(di, I + M), hn::Set(di, -1));
+        vbits = hn::IfThenElseZero(in, ione);
+    }
     VI kstop = hn::Zero(di), vterm = hn::Zero(di);
     // The samples taken, counted per lane (a vector subtraction a step, where a count of the
     // mask's bits and a store took four instructions) and summed every 2^20 steps, in the
@@ -912,9 +923,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     VI vtaken = hn::Zero(di);
     uint64_t slots = 0;
     auto flush_taken = [&] {
-        HWY_ALIGN int32_t t[M];
-        hn::Store(vtaken, di, t);
-        for (int l = 0; l < N; ++l) p.taken += static_cast<uint64_t>(t[l]);
+        p.taken += static_cast<uint64_t>(static_cast<uint32_t>(hn::GetLane(hn::SumOfLanes(di, vtaken))));
         vtaken = hn::Zero(di);
     };
     for (int step = 1;; ++step) {

@@ -95,6 +95,30 @@ TEST(Paths, SkippingDoesNotChangeThePictureAndSavesSamples) {
     EXPECT_LT(static_cast<double>(skip.samples), 0.8 * static_cast<double>(full.samples));
 }
 
+TEST(Paths, PacketsOfOneVolumeSkipItsEmptyBricks) {
+    // One tissue alone: its rays are one-volume packet lanes whose stretches leave the empty
+    // bricks out (a lane through several stretches of one volume, not its whole interval).
+    Restore restore;
+    Scene s = phantom_scene(64);
+    for (const RenderVolume& v : s.plan.volumes) {
+        SCOPED_TRACE(v.name);
+        const std::vector<RenderVolume> one = {v};
+        kernel::set_skipping_enabled(false);
+        RenderStats full;
+        Image a = render_cpu(one, s.camera, s.plan.settings, &full);
+        kernel::set_skipping_enabled(true);
+        RenderStats skip;
+        Image b = render_cpu(one, s.camera, s.plan.settings, &skip);
+        EXPECT_LE(image_error(a, b).max_abs, 2e-4);
+        EXPECT_GT(skip.packet_rays, skip.rays / 2);
+        // No sample in a skipped brick nor past the termination (sampling a lane's whole
+        // interval took 1.03x-1.14x the samples needed here), and fewer than without skipping
+        // (0.52x-0.85x).
+        EXPECT_LE(skip.samples, skip.samples_needed);
+        EXPECT_LT(static_cast<double>(skip.samples), 0.9 * static_cast<double>(full.samples));
+    }
+}
+
 TEST(Paths, SkippingFollowsTransferFunctionEdits) {
     Restore restore;
     Scene s = phantom_scene(48);
