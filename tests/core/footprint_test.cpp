@@ -156,13 +156,19 @@ TEST(Footprint, CoversEveryPixelThatSeesABoxOnceAndLittleElse) {
     EXPECT_GT(g_shared, 0);
 }
 
-TEST(Footprint, RegionsSplitSeparateBoxesFromOverlappingOnes) {
-    // Two boxes far apart: every tile is one box's alone, none shared.
+// Two small boxes in opposite corners of a perspective view.
+static Case two_far_boxes() {
     Case c;
     c.cam.focal_point = {0, 0, 0};
     c.cam.position = {0, 0, 400};
     c.cam.view_up = {0, 1, 0};
     c.index_to_world = {Mat4::translate(Vec3{-90, -90, 0}), Mat4::translate(Vec3{70, 70, 0})};
+    return c;
+}
+
+TEST(Footprint, RegionsSplitSeparateBoxesFromOverlappingOnes) {
+    // Two boxes far apart: every tile is one box's alone, none shared.
+    Case c = two_far_boxes();
     check(c, 256, 256);
     std::vector<BoxCorners> boxes;
     for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
@@ -190,11 +196,7 @@ TEST(Footprint, RegionsSplitSeparateBoxesFromOverlappingOnes) {
 
 TEST(Footprint, LeavesOutWhatNoVolumeProjectsTo) {
     // Two small boxes in opposite corners of the view: most of the viewport is left out.
-    Case c;
-    c.cam.focal_point = {0, 0, 0};
-    c.cam.position = {0, 0, 400};
-    c.cam.view_up = {0, 1, 0};
-    c.index_to_world = {Mat4::translate(Vec3{-90, -90, 0}), Mat4::translate(Vec3{70, 70, 0})};
+    Case c = two_far_boxes();
     double frac = check(c, 256, 256);
     EXPECT_LT(frac, 0.12);
     // Parallel, one box seen face on: the footprint is its square plus at most a tile around.
