@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 namespace mvr {
 
@@ -220,23 +221,31 @@ std::vector<ScreenRect> footprint(const Camera& cam, int width, int height,
     return merge_tiles(width, height, tile, tx, ty, [&](int t) { return covered[static_cast<size_t>(t)] != 0; });
 }
 
-FootprintRegions footprint_regions(const Camera& cam, int width, int height, const std::vector<BoxCorners>& boxes,
-                                   int tile, double margin) {
-    FootprintRegions out;
-    out.alone.resize(boxes.size());
+std::vector<FootprintGroup> footprint_groups(const Camera& cam, int width, int height,
+                                             const std::vector<BoxCorners>& boxes, int tile, double margin) {
+    std::vector<FootprintGroup> out;
     if (width < 1 || height < 1 || boxes.empty()) return out;
     tile = std::max(1, tile);
     const int tx = (width + tile - 1) / tile, ty = (height + tile - 1) / tile;
-    // Per tile: the one box covering it, -1 for none, -2 for several.
-    std::vector<int> owner(static_cast<size_t>(tx) * ty, -1);
-    cover_tiles(cam, width, height, boxes, tile, margin, tx, ty, [&](size_t b, int t) {
-        int& o = owner[static_cast<size_t>(t)];
-        o = o == -1 || o == static_cast<int>(b) ? static_cast<int>(b) : -2;
-    });
-    for (size_t b = 0; b < boxes.size(); ++b)
-        out.alone[b] = merge_tiles(width, height, tile, tx, ty,
-                                   [&](int t) { return owner[static_cast<size_t>(t)] == static_cast<int>(b); });
-    out.shared = merge_tiles(width, height, tile, tx, ty, [&](int t) { return owner[static_cast<size_t>(t)] == -2; });
+    // Per tile the boxes covering it, in increasing order (cover_tiles goes box by box).
+    std::vector<std::vector<int>> sets(static_cast<size_t>(tx) * ty);
+    cover_tiles(cam, width, height, boxes, tile, margin, tx, ty,
+                [&](size_t b, int t) { sets[static_cast<size_t>(t)].push_back(static_cast<int>(b)); });
+    // Per tile its group, -1 for none; the groups in the order their sets first appear.
+    std::map<std::vector<int>, int> index;
+    std::vector<int> group(sets.size(), -1);
+    for (size_t t = 0; t < sets.size(); ++t) {
+        if (sets[t].empty()) continue;
+        auto it = index.find(sets[t]);
+        if (it == index.end()) {
+            it = index.emplace(sets[t], static_cast<int>(out.size())).first;
+            out.push_back({sets[t], {}});
+        }
+        group[t] = it->second;
+    }
+    for (size_t g = 0; g < out.size(); ++g)
+        out[g].rects = merge_tiles(width, height, tile, tx, ty,
+                                   [&](int t) { return group[static_cast<size_t>(t)] == static_cast<int>(g); });
     return out;
 }
 

@@ -65,16 +65,22 @@ std::vector<ScreenRect> footprint(const Camera& camera, int width, int height,
                                   const std::vector<BoxCorners>& boxes, int tile = 8,
                                   double margin = 1.0);
 
-// The same tiles split by what they see: alone[b] the rectangles of the tiles that box b
-// covers and no other box does (every ray there meets box b only, if any), shared those of
-// the tiles two or more boxes cover. Together they are footprint()'s tiles, each once. The
-// GLSL backend draws a volume's alone tiles with that volume's one-volume program and only
-// the shared ones with the multi-volume program.
-struct FootprintRegions {
-    std::vector<std::vector<ScreenRect>> alone;  // per box
-    std::vector<ScreenRect> shared;
+// The same tiles grouped by the boxes whose outlines meet them: a group's rays meet no box
+// outside its set (`boxes`, indices in increasing order). Together the groups' rectangles are
+// footprint()'s tiles, each once. The GLSL backend draws each group with the program of just
+// its set's volumes (one volume's tiles with a one-volume program) where that program is
+// smaller than the scene's.
+struct FootprintGroup {
+    std::vector<int> boxes;
+    std::vector<ScreenRect> rects;
+    long long pixels() const {
+        long long n = 0;
+        for (const ScreenRect& r : rects) n += r.pixels();
+        return n;
+    }
 };
-FootprintRegions footprint_regions(const Camera& camera, int width, int height, const std::vector<BoxCorners>& boxes,
-                                   int tile = 8, double margin = 1.0);
+std::vector<FootprintGroup> footprint_groups(const Camera& camera, int width, int height,
+                                             const std::vector<BoxCorners>& boxes, int tile = 8,
+                                             double margin = 1.0);
 
 }  // namespace mvr

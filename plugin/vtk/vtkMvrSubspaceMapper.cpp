@@ -102,13 +102,13 @@ double vtkMvrSubspaceMapper::GetLastDrawnFraction() const {
     return c.viewport_pixels > 0 ? static_cast<double>(c.pixels_drawn) / c.viewport_pixels : 0.0;
 }
 
-double vtkMvrSubspaceMapper::GetLastAloneFraction() const {
+double vtkMvrSubspaceMapper::GetLastSubsetFraction() const {
     const mvr::gl::GlCounters& c = this->Internals->gl.counters();
-    return c.pixels_drawn > 0 ? static_cast<double>(c.pixels_alone) / c.pixels_drawn : 0.0;
+    return c.pixels_drawn > 0 ? static_cast<double>(c.pixels_subset) / c.pixels_drawn : 0.0;
 }
 
-int vtkMvrSubspaceMapper::GetNumberOfOneVolumeCompiles() const {
-    return this->Internals->gl.counters().alone_compiles;
+int vtkMvrSubspaceMapper::GetNumberOfSubsetCompiles() const {
+    return this->Internals->gl.counters().subset_compiles;
 }
 
 int vtkMvrSubspaceMapper::GetNumberOfShaderCompiles() const {

@@ -83,10 +83,11 @@ public:
     /// (the tiles the volumes project to; 0 before the first GL frame).
     double GetLastDrawnFraction() const;
     /// GL backend, several volumes: the fraction of the pixels drawn in the last frame that a
-    /// one-volume program ran for (tiles that one volume alone projects to), and how many
-    /// such programs were compiled so far (not counted in GetNumberOfShaderCompiles).
-    double GetLastAloneFraction() const;
-    int GetNumberOfOneVolumeCompiles() const;
+    /// program of fewer volumes than the scene's ran for (tiles that only those volumes project
+    /// to), and how many such programs were compiled so far (not counted in
+    /// GetNumberOfShaderCompiles).
+    double GetLastSubsetFraction() const;
+    int GetNumberOfSubsetCompiles() const;
 
     ///@{
     /// How samples of several volumes at one point combine (default Extinction).

@@ -6,6 +6,7 @@
 // backend traces the pixels of the outlines' row spans, checked against contains() here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "plugin/core/footprint.h"
@@ -62,22 +63,22 @@ double check(const Case& c, int w, int h) {
     for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
     std::vector<ScreenRect> rects = footprint(c.cam, w, h, boxes);
     std::vector<int> n = coverage(rects, w, h);
-    // The same tiles split by the boxes that see them (footprint_regions): per pixel, the box
-    // whose alone rectangles hold it (-2: a shared one, -1: none).
-    const FootprintRegions reg = footprint_regions(c.cam, w, h, boxes);
-    EXPECT_EQ(reg.alone.size(), boxes.size());
+    // The same tiles grouped by the boxes that see them (footprint_groups): per pixel, its
+    // group (-1: none).
+    const std::vector<FootprintGroup> groups = footprint_groups(c.cam, w, h, boxes);
     std::vector<int> owner(static_cast<size_t>(w) * h, -1);
     {
-        std::vector<ScreenRect> all = reg.shared;
-        for (const auto& a : reg.alone) all.insert(all.end(), a.begin(), a.end());
-        EXPECT_EQ(coverage(all, w, h), n) << "the regions are not the footprint's tiles, each once";
-        auto mark = [&](const std::vector<ScreenRect>& rs, int who) {
-            for (const ScreenRect& r : rs)
+        std::vector<ScreenRect> all;
+        for (const FootprintGroup& g : groups) {
+            EXPECT_FALSE(g.boxes.empty());
+            EXPECT_TRUE(std::is_sorted(g.boxes.begin(), g.boxes.end()));
+            all.insert(all.end(), g.rects.begin(), g.rects.end());
+        }
+        EXPECT_EQ(coverage(all, w, h), n) << "the groups are not the footprint's tiles, each once";
+        for (size_t gi = 0; gi < groups.size(); ++gi)
+            for (const ScreenRect& r : groups[gi].rects)
                 for (int y = r.y0; y < r.y1; ++y)
-                    for (int x = r.x0; x < r.x1; ++x) owner[static_cast<size_t>(y) * w + x] = who;
-        };
-        mark(reg.shared, -2);
-        for (size_t b = 0; b < reg.alone.size(); ++b) mark(reg.alone[b], static_cast<int>(b));
+                    for (int x = r.x0; x < r.x1; ++x) owner[static_cast<size_t>(y) * w + x] = static_cast<int>(gi);
     }
     RayGenerator rg(c.cam, w, h);
     std::vector<Outline> outlines;
@@ -110,13 +111,18 @@ double check(const Case& c, int w, int h) {
                                   << " but outside the outline";
                 }
             }
-            // A pixel drawn by box b's one-volume program sees no other box.
+            // A pixel of a group sees no box outside the group's set (the program drawn there
+            // has only those volumes).
             const int who = owner[static_cast<size_t>(y) * w + x];
-            for (size_t b = 0; b < c.index_to_world.size(); ++b)
-                if (who >= 0 && static_cast<int>(b) != who && hits(r, inverse(c.index_to_world[b]), c.lo, c.hi))
-                    ADD_FAILURE() << "pixel " << x << "," << y << " is box " << who << "'s alone but sees box " << b;
-            g_alone += who >= 0;
-            g_shared += who == -2;
+            if (who >= 0) {
+                const std::vector<int>& set = groups[static_cast<size_t>(who)].boxes;
+                for (size_t b = 0; b < c.index_to_world.size(); ++b)
+                    if (std::find(set.begin(), set.end(), static_cast<int>(b)) == set.end() &&
+                        hits(r, inverse(c.index_to_world[b]), c.lo, c.hi))
+                        ADD_FAILURE() << "pixel " << x << "," << y << " sees box " << b << " outside its group";
+                g_alone += set.size() == 1;
+                g_shared += set.size() > 1;
+            }
             if (any) {
                 ++hit;
                 EXPECT_EQ(k, 1) << "pixel " << x << "," << y << " sees a box but is not drawn";
@@ -166,32 +172,31 @@ static Case two_far_boxes() {
     return c;
 }
 
-TEST(Footprint, RegionsSplitSeparateBoxesFromOverlappingOnes) {
-    // Two boxes far apart: every tile is one box's alone, none shared.
+TEST(Footprint, GroupsSplitSeparateBoxesFromOverlappingOnes) {
+    // Two boxes far apart: one group per box, none with both.
     Case c = two_far_boxes();
     check(c, 256, 256);
-    std::vector<BoxCorners> boxes;
-    for (const Mat4& m : c.index_to_world) boxes.push_back(box_corners(m, c.lo, c.hi));
-    FootprintRegions reg = footprint_regions(c.cam, 256, 256, boxes);
-    EXPECT_TRUE(reg.shared.empty());
-    EXPECT_FALSE(reg.alone[0].empty());
-    EXPECT_FALSE(reg.alone[1].empty());
-    // The same box twice: nothing is alone.
-    boxes[1] = boxes[0];
-    reg = footprint_regions(c.cam, 256, 256, boxes);
-    EXPECT_TRUE(reg.alone[0].empty());
-    EXPECT_TRUE(reg.alone[1].empty());
-    EXPECT_FALSE(reg.shared.empty());
-    // A box reaching behind the camera covers the viewport: shared wherever the other is.
+    auto sets = [](const Case& k, int w, int h) {
+        std::vector<BoxCorners> boxes;
+        for (const Mat4& m : k.index_to_world) boxes.push_back(box_corners(m, k.lo, k.hi));
+        std::vector<std::vector<int>> out;
+        for (const FootprintGroup& g : footprint_groups(k.cam, w, h, boxes)) {
+            EXPECT_GT(g.pixels(), 0);
+            out.push_back(g.boxes);
+        }
+        std::sort(out.begin(), out.end());
+        return out;
+    };
+    EXPECT_EQ(sets(c, 256, 256), (std::vector<std::vector<int>>{{0}, {1}}));
+    // The same box twice: one group of both.
+    Case same = c;
+    same.index_to_world[1] = same.index_to_world[0];
+    EXPECT_EQ(sets(same, 256, 256), (std::vector<std::vector<int>>{{0, 1}}));
+    // A box reaching behind the camera covers the viewport: both where the other is.
     Case p = c;
     p.index_to_world = {Mat4::translate(Vec3{-10, -5, 390}), Mat4::translate(Vec3{70, 70, 0})};
     check(p, 64, 64);
-    boxes.clear();
-    for (const Mat4& m : p.index_to_world) boxes.push_back(box_corners(m, p.lo, p.hi));
-    reg = footprint_regions(p.cam, 64, 64, boxes);
-    EXPECT_FALSE(reg.shared.empty());
-    EXPECT_FALSE(reg.alone[0].empty());
-    EXPECT_TRUE(reg.alone[1].empty());
+    EXPECT_EQ(sets(p, 64, 64), (std::vector<std::vector<int>>{{0}, {0, 1}}));
 }
 
 TEST(Footprint, LeavesOutWhatNoVolumeProjectsTo) {

@@ -309,25 +309,28 @@ TEST_F(GlTest, DrawsOnlyWhereTheVolumesProject) {
     EXPECT_NE(c.str().find("of the viewport"), std::string::npos);
     // The cubes' footprints are apart (but for a tile where two meet, grown by their margins):
     // almost every tile runs a one-volume program.
-    EXPECT_GT(c.pixels_alone, c.pixels_drawn * 9 / 10);
-    EXPECT_GE(c.alone_compiles, 1);
-    EXPECT_NE(c.str().find("one-volume program"), std::string::npos);
+    EXPECT_GT(c.pixels_subset, c.pixels_drawn * 9 / 10);
+    EXPECT_GE(c.subset_compiles, 1);
+    EXPECT_NE(c.str().find("programs of fewer volumes"), std::string::npos);
 }
 
-// Where volumes overlap on screen the multi-volume program runs, elsewhere each volume's
-// one-volume program: the picture is the CPU's either way, and the one-volume programs are
-// built once (a camera move or a transfer-function edit builds nothing).
-TEST_F(GlTest, TilesOfOneVolumeRunItsOneVolumeProgram) {
+// Each tile runs the program of the volumes its rays can meet: the outer cubes' own tiles
+// one-volume programs, where two cubes overlap a program of those two, where all three meet
+// the scene's. The picture is the CPU's either way, and those programs are built once (a
+// camera move or a transfer-function edit builds nothing).
+TEST_F(GlTest, TilesRunTheProgramOfTheVolumesTheyCanSee) {
     Scene s = cubes(3, 32, -0.5, OverlapMode::Extinction);
     gl::GlRenderer r;
     Image gl = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
     Image cpu = render_cpu(s.plan.volumes, s.camera, s.plan.settings);
     expect_close(gl, cpu, {5e-6, 5e-4}, "three cubes at 50% overlap");
     const gl::GlCounters& c = r.counters();
-    EXPECT_GT(c.pixels_alone, 0) << "the outer cubes have tiles of their own";
-    EXPECT_LT(c.pixels_alone, c.pixels_drawn) << "the overlaps run the multi-volume program";
-    const int built = c.alone_compiles;
-    EXPECT_GE(built, 1);
+    EXPECT_GT(c.pixels_subset, 0) << "the outer cubes have tiles of their own";
+    EXPECT_LT(c.pixels_subset, c.pixels_drawn) << "where all three meet, the scene's program runs";
+    const int built = c.subset_compiles;
+    // The cubes share one grid, so their one-volume programs have one source; a second
+    // program is one of two cubes.
+    EXPECT_GE(built, 2) << "a one-volume program and one of two cubes at least";
     Camera moved = s.camera;
     moved.position = moved.position + Vec3{3, -2, 1};
     Image gl2 = r.render_image(context(), s.plan.volumes, moved, s.plan.settings);
@@ -335,7 +338,7 @@ TEST_F(GlTest, TilesOfOneVolumeRunItsOneVolumeProgram) {
     s.plan.volumes[0].tf.opacity = {{0, 0.0}, {1, 0.5}};
     Image gl3 = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
     expect_close(gl3, render_cpu(s.plan.volumes, s.camera, s.plan.settings), {5e-6, 5e-4}, "TF edited");
-    EXPECT_EQ(c.alone_compiles, built);
+    EXPECT_EQ(c.subset_compiles, built);
     EXPECT_EQ(c.compiles, 1);
 }
 

@@ -123,11 +123,11 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
                       first * 1e3, second * 1e3, mapper->GetNumberOfShaderCompiles(),
                       100.0 * mapper->GetLastDrawnFraction());
         *stats = buf;
-        if (mapper->GetNumberOfOneVolumeCompiles() > 0) {
+        if (mapper->GetNumberOfSubsetCompiles() > 0) {
             std::snprintf(buf, sizeof buf,
-                          "; %.0f%% of that by one-volume programs (%d compiled; tiles that one volume "
-                          "alone projects to)",
-                          100.0 * mapper->GetLastAloneFraction(), mapper->GetNumberOfOneVolumeCompiles());
+                          "; %.0f%% of that by programs of fewer volumes (%d compiled; the volumes "
+                          "a tile's rays can meet)",
+                          100.0 * mapper->GetLastSubsetFraction(), mapper->GetNumberOfSubsetCompiles());
             *stats += buf;
         }
     }

@@ -29,7 +29,7 @@ namespace mvr::gl {
 
 std::string GlCounters::str() const {
     return std::to_string(compiles) + " program(s) compiled" +
-           (alone_compiles > 0 ? " (and " + std::to_string(alone_compiles) + " one-volume program(s))" : std::string()) +
+           (subset_compiles > 0 ? " (and " + std::to_string(subset_compiles) + " of subsets of the volumes)" : std::string()) +
            ", " + std::to_string(cache_hits) +
            " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
            std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
@@ -38,14 +38,17 @@ std::string GlCounters::str() const {
            (viewport_pixels > 0
                 ? ", the last over " + std::to_string(pixels_drawn * 100 / viewport_pixels) +
                       "% of the viewport (the tiles the volumes project to)" +
-                      (pixels_alone > 0 && pixels_drawn > 0
-                           ? ", " + std::to_string(pixels_alone * 100 / pixels_drawn) +
-                                 "% of that by one-volume programs (tiles one volume alone projects to)"
+                      (pixels_subset > 0 && pixels_drawn > 0
+                           ? ", " + std::to_string(pixels_subset * 100 / pixels_drawn) +
+                                 "% of that by programs of fewer volumes (the volumes a tile's rays can meet)"
                            : std::string())
                 : std::string());
 }
 
 namespace {
+
+// Programs of subsets of a scene's volumes (draw()) at most, per scene.
+constexpr int kMaxSubsetPrograms = 16;
 
 // Optical depth that stands for an opaque sample (the CPU backend's kTauMax).
 constexpr double kTauMax = 1e4;
@@ -232,9 +235,9 @@ struct GlRenderer::Impl {
     std::unordered_map<uint64_t, Program> programs;
     Program* program = nullptr;
     ProgramPlan plan;
-    // Several volumes: per volume, its one-volume program (the plan with that volume only),
-    // for the tiles only it projects to; made at the first draw that has such tiles.
-    std::vector<Program*> alone;
+    // Several volumes: the programs of subsets of them (the plan with those volumes only), for
+    // the tiles only they project to; made at the first draw that has such tiles.
+    std::map<std::vector<int>, Program*> subsets;
     bool have_plan = false;
     std::string source;
 
@@ -292,7 +295,7 @@ void GlRenderer::Impl::release_all(vtkWindow* win) {
     }
     programs.clear();
     program = nullptr;
-    alone.clear();
+    subsets.clear();
     have_plan = false;
     source.clear();
     if (no_depth && win) no_depth->ReleaseGraphicsResources(win);
@@ -587,8 +590,8 @@ GlRenderer::Impl::Program* GlRenderer::Impl::program_for(const ProgramPlan& p, s
     Program& slot = programs[key];
     if (slot.quad) {  // hash collision: replace (and forget every pointer to the old one)
         slot.quad->ReleaseGraphicsResources(context);
-        for (Program*& a : alone)
-            if (a == &slot) a = nullptr;
+        for (auto& kv : subsets)
+            if (kv.second == &slot) kv.second = nullptr;
     }
     slot = std::move(np);
     if (source_out) *source_out = std::move(src);
@@ -600,7 +603,7 @@ void GlRenderer::Impl::select_program() {
     Program* p = program_for(plan, &source, &counters.compiles);
     if (counters.compiles == before && program != p) ++counters.cache_hits;
     program = p;
-    alone.assign(plan.multi() ? plan.volumes.size() : 0, nullptr);
+    subsets.clear();
 }
 
 GlRenderer::GlRenderer() : impl_(new Impl) {}
@@ -827,14 +830,19 @@ void GlRenderer::draw(const GlView& view) {
     const Vec3 ref = cam.position + fwd * t_ref;
 
     // What each program draws. One volume: its program over the tiles it projects to. Several:
-    // the tiles that one volume alone projects to with that volume's one-volume program (a ray
-    // there meets no other volume, so the multi-volume code -- the selector, the sample array,
-    // the overlap sections, the other volumes' set-up -- cannot be needed; on llvmpipe a
-    // fragment runs all of its program's code), the tiles several project to with the plan's
-    // program. The tiles are disjoint, so each pixel is drawn once.
+    // the footprint's tiles grouped by the volumes whose outlines meet them (a ray there meets
+    // no other volume), each group drawn with the program of just those volumes where that is
+    // fewer than the scene's: one volume's tiles with its one-volume program, two overlapping
+    // volumes' tiles with a program of those two. The code for the others (their set-up, and
+    // with one volume left the selector, the sample array and the overlap sections) cannot be
+    // needed there, and on llvmpipe a fragment runs all of its program's code. The groups'
+    // tiles are disjoint, so each pixel is drawn once. Subset programs have at most the
+    // generic program's threshold of volumes (per-volume uniforms), and a scene gets at most
+    // kMaxSubsetPrograms of them (each is a compile at its first frame), the groups with the
+    // most pixels first; other groups run the scene's program.
     struct Pass {
         Impl::Program* program;
-        int volume;  // the one volume of a one-volume pass; -1: the plan's program
+        std::vector<int> volumes;  // a subset pass's volumes; empty: the scene's program
         std::vector<ScreenRect> rects;
         GLint first = 0, count = 0;
     };
@@ -842,28 +850,43 @@ void GlRenderer::draw(const GlView& view) {
     std::vector<BoxCorners> boxes;
     for (const VolumeParams& p : m.params) boxes.push_back(p.corners);
     if (m.plan.multi()) {
-        FootprintRegions reg = footprint_regions(cam, view.size[0], view.size[1], boxes);
-        for (size_t i = 0; i < reg.alone.size() && i < m.alone.size(); ++i) {
-            if (reg.alone[i].empty()) continue;
-            if (!m.alone[i]) {
-                ProgramPlan one = m.plan;
-                one.volumes = {m.plan.volumes[i]};
-                m.alone[i] = m.program_for(one, nullptr, &m.counters.alone_compiles);
+        std::vector<FootprintGroup> groups = footprint_groups(cam, view.size[0], view.size[1], boxes);
+        std::stable_sort(groups.begin(), groups.end(),
+                         [](const FootprintGroup& a, const FootprintGroup& b) { return a.pixels() > b.pixels(); });
+        Pass whole{m.program, {}, {}};
+        for (FootprintGroup& g : groups) {
+            const bool fewer = g.boxes.size() < m.plan.volumes.size() &&
+                               static_cast<int>(g.boxes.size()) <= m.generic_count;
+            Impl::Program* prog = nullptr;
+            if (fewer) {
+                auto it = m.subsets.find(g.boxes);
+                if (it != m.subsets.end() && it->second) {
+                    prog = it->second;
+                } else if (static_cast<int>(m.subsets.size()) < kMaxSubsetPrograms) {
+                    ProgramPlan sub = m.plan;
+                    sub.volumes.clear();
+                    for (int i : g.boxes) sub.volumes.push_back(m.plan.volumes[static_cast<size_t>(i)]);
+                    sub.generic = false;
+                    prog = m.subsets[g.boxes] = m.program_for(sub, nullptr, &m.counters.subset_compiles);
+                }
             }
-            passes.push_back({m.alone[i], static_cast<int>(i), std::move(reg.alone[i])});
+            if (prog)
+                passes.push_back({prog, std::move(g.boxes), std::move(g.rects)});
+            else
+                whole.rects.insert(whole.rects.end(), g.rects.begin(), g.rects.end());
         }
-        passes.push_back({m.program, -1, std::move(reg.shared)});
+        passes.push_back(std::move(whole));
     } else {
-        passes.push_back({m.program, -1, footprint(cam, view.size[0], view.size[1], boxes)});
+        passes.push_back({m.program, {}, footprint(cam, view.size[0], view.size[1], boxes)});
     }
     // Two triangles per rectangle, every pass's in one vertex buffer.
     std::vector<float> verts;
-    long long pixels = 0, alone_pixels = 0;
+    long long pixels = 0, subset_pixels = 0;
     for (Pass& ps : passes) {
         ps.first = static_cast<GLint>(verts.size() / 4);
         for (const ScreenRect& r : ps.rects) {
             pixels += r.pixels();
-            if (ps.volume >= 0) alone_pixels += r.pixels();
+            if (!ps.volumes.empty()) subset_pixels += r.pixels();
             const float x0 = float(r.x0) / view.size[0], x1 = float(r.x1) / view.size[0];
             const float y0 = float(r.y0) / view.size[1], y1 = float(r.y1) / view.size[1];
             for (auto [x, y] : {std::pair{x0, y0}, {x1, y0}, {x1, y1}, {x0, y0}, {x1, y1}, {x0, y1}})
@@ -872,7 +895,7 @@ void GlRenderer::draw(const GlView& view) {
         ps.count = static_cast<GLint>(verts.size() / 4) - ps.first;
     }
     m.counters.pixels_drawn = pixels;
-    m.counters.pixels_alone = alone_pixels;
+    m.counters.pixels_subset = subset_pixels;
     m.counters.viewport_pixels = static_cast<long long>(view.size[0]) * view.size[1];
 
     // Textures: grids, mask pages, tables, depth; each on its own unit, for every pass.
@@ -960,9 +983,9 @@ void GlRenderer::draw(const GlView& view) {
     float ndc[16];
     col_major(Mat4::translate(cam.position * -1.0) * view.ndc_to_world, ndc);
 
-    // A pass's uniforms: the camera, the samplers, and its volumes' parameters (a one-volume
-    // pass's volume is the program's volume 0).
-    auto set_uniforms = [&](vtkShaderProgram* prog, int only) {
+    // A pass's uniforms: the camera, the samplers, and its volumes' parameters (a subset pass's
+    // volume i is the program's volume u where subset[u] = i).
+    auto set_uniforms = [&](vtkShaderProgram* prog, const std::vector<int>& subset) {
         prog->SetUniformf("mvrTRef", static_cast<float>(t_ref));
         prog->SetUniform3f("mvrCamForward", v3(fwd).data());
         prog->SetUniform3f("mvrCamRight", v3(right * half_w).data());
@@ -993,12 +1016,10 @@ void GlRenderer::draw(const GlView& view) {
         prog->SetUniformi("mvrTableWidth", m.table_width);
         prog->SetUniformi("mvrUseDepth", view.depth ? 1 : 0);
         prog->SetUniformMatrix4x4("mvrNdcToCamera", ndc);
-        if (only < 0 && m.plan.is_generic()) return;  // the volumes' rows (mvrVolumes)
-        const size_t i0 = only < 0 ? 0 : static_cast<size_t>(only);
-        const size_t i1 = only < 0 ? m.params.size() : i0 + 1;
-        for (size_t i = i0; i < i1; ++i) {
-            const size_t u = i - i0;  // the volume's index in the program
-            VolumeParams& p = m.params[i];
+        if (subset.empty() && m.plan.is_generic()) return;  // the volumes' rows (mvrVolumes)
+        const size_t n = subset.empty() ? m.params.size() : subset.size();
+        for (size_t u = 0; u < n; ++u) {  // u: the volume's index in the program
+            VolumeParams& p = m.params[subset.empty() ? u : static_cast<size_t>(subset[u])];
             prog->SetUniformMatrix3x3(uname("mvrIndexMat", u).c_str(), p.index_mat);
             prog->SetUniform3f(uname("mvrRayO", u).c_str(), v3(p.world_to_index.point(ref)).data());
             prog->SetUniform3f(uname("mvrBoxLo", u).c_str(), p.lo);
@@ -1045,7 +1066,7 @@ void GlRenderer::draw(const GlView& view) {
             vtkShaderProgram* prog = pr.quad->Program;
             win->GetShaderCache()->ReadyShaderProgram(prog);
             if (!prog->GetCompiled()) fail("GL backend: the program is not usable");
-            set_uniforms(prog, ps.volume);
+            set_uniforms(prog, ps.volumes);
             if (!pr.footprint_vao) {
                 pr.footprint_vao = vtkSmartPointer<vtkOpenGLVertexArrayObject>::New();
                 pr.footprint_vao->Bind();

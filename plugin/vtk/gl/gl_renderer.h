@@ -46,7 +46,7 @@ struct GlView {
 // What the backend did so far; tests assert on it (a TF edit uploads a table, never compiles).
 struct GlCounters {
     int compiles = 0;       // programs of the scenes' plans built: sources not in the cache
-    int alone_compiles = 0;  // one-volume programs built for the tiles one volume alone projects to
+    int subset_compiles = 0;  // programs of subsets of the volumes built (for the tiles only they project to)
     int cache_hits = 0;     // prepares that changed program and found it in the cache
     int grid_uploads = 0;   // CT grids uploaded
     int mask_uploads = 0;   // mask atlases built
@@ -54,9 +54,9 @@ struct GlCounters {
     int preintegration_builds = 0;  // pre-integration tables computed (TF, step or size changed)
     int draws = 0;
     // The last draw: fragments run (the tiles the volumes project to) and the viewport's pixels;
-    // of the fragments, those a one-volume program ran (tiles only one volume projects to, in a
-    // scene of several: multi-volume code where it cannot be needed is left out).
-    long long pixels_drawn = 0, viewport_pixels = 0, pixels_alone = 0;
+    // of the fragments, those a program of fewer volumes than the scene's ran (tiles that only
+    // some of the volumes project to: the others' code, where it cannot be needed, left out).
+    long long pixels_drawn = 0, viewport_pixels = 0, pixels_subset = 0;
     std::string str() const;
 };
 
