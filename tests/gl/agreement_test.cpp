@@ -369,6 +369,20 @@ TEST_F(GlTest, TwelveMaskedVolumes) {
     EXPECT_EQ(r.plan().mask_pages, 1) << "all masks in one atlas page";
     EXPECT_EQ(r.plan().grids.size(), 1u) << "one CT shared by all volumes";
     EXPECT_EQ(r.counters().grid_uploads, 1);
+    // The tiles of fewer volumes get their programs over the first frames, at most 2 builds a
+    // frame, up to 16; the picture is the CPU's in every frame.
+    int before = r.counters().subset_compiles;
+    EXPECT_LE(before, 2);
+    for (int f = 0; f < 10; ++f) {
+        Image again = r.render_image(context(), vols, cam, s.plan.settings);
+        EXPECT_LE(r.counters().subset_compiles - before, 2) << "frame " << f;
+        before = r.counters().subset_compiles;
+        if (f == 9) expect_close(again, cpu, {2e-4, 1e-2}, "12 masked volumes, frame 10");
+    }
+    EXPECT_GT(r.counters().subset_compiles, 2) << "later frames built more";
+    EXPECT_LE(r.counters().subset_compiles, 16);
+    EXPECT_GT(r.counters().pixels_subset, 0);
+    EXPECT_EQ(r.counters().compiles, 1);
 }
 
 // ---- data types, interpolation, camera placements ----------------------------------------

@@ -47,8 +47,12 @@ std::string GlCounters::str() const {
 
 namespace {
 
-// Programs of subsets of a scene's volumes (draw()) at most, per scene.
+// Programs of subsets of a scene's volumes (draw()): at most so many per scene, and so many
+// built in one draw (a compile takes tens to hundreds of milliseconds on llvmpipe: a scene of
+// many volumes gets its subset programs over its first frames, the largest groups first, and
+// its first frame stays about as quick as with the scene's program alone).
 constexpr int kMaxSubsetPrograms = 16;
+constexpr int kSubsetCompilesPerDraw = 2;
 
 // Optical depth that stands for an opaque sample (the CPU backend's kTauMax).
 constexpr double kTauMax = 1e4;
@@ -837,9 +841,9 @@ void GlRenderer::draw(const GlView& view) {
     // with one volume left the selector, the sample array and the overlap sections) cannot be
     // needed there, and on llvmpipe a fragment runs all of its program's code. The groups'
     // tiles are disjoint, so each pixel is drawn once. Subset programs have at most the
-    // generic program's threshold of volumes (per-volume uniforms), and a scene gets at most
-    // kMaxSubsetPrograms of them (each is a compile at its first frame), the groups with the
-    // most pixels first; other groups run the scene's program.
+    // generic program's threshold of volumes (per-volume uniforms); a scene gets at most
+    // kMaxSubsetPrograms of them, at most kSubsetCompilesPerDraw new ones a draw, the groups
+    // with the most pixels first; other groups run the scene's program.
     struct Pass {
         Impl::Program* program;
         std::vector<int> volumes;  // a subset pass's volumes; empty: the scene's program
@@ -854,6 +858,7 @@ void GlRenderer::draw(const GlView& view) {
         std::stable_sort(groups.begin(), groups.end(),
                          [](const FootprintGroup& a, const FootprintGroup& b) { return a.pixels() > b.pixels(); });
         Pass whole{m.program, {}, {}};
+        const int compiled_before = m.counters.subset_compiles;
         for (FootprintGroup& g : groups) {
             const bool fewer = g.boxes.size() < m.plan.volumes.size() &&
                                static_cast<int>(g.boxes.size()) <= m.generic_count;
@@ -862,7 +867,8 @@ void GlRenderer::draw(const GlView& view) {
                 auto it = m.subsets.find(g.boxes);
                 if (it != m.subsets.end() && it->second) {
                     prog = it->second;
-                } else if (static_cast<int>(m.subsets.size()) < kMaxSubsetPrograms) {
+                } else if (static_cast<int>(m.subsets.size()) < kMaxSubsetPrograms &&
+                           m.counters.subset_compiles - compiled_before < kSubsetCompilesPerDraw) {
                     ProgramPlan sub = m.plan;
                     sub.volumes.clear();
                     for (int i : g.boxes) sub.volumes.push_back(m.plan.volumes[static_cast<size_t>(i)]);
