@@ -94,6 +94,22 @@ TEST(CliGl, SceneBackendIsUsedAndTheOptionOverridesIt) {
     EXPECT_NE(r.out.find("gl: first frame"), std::string::npos) << "auto under X is gl: " << r.out;
 }
 
+// More volumes than the mapper's ports (VTK's 10): rendered on the CPU, said once, without
+// VTK's errors for every port past the tenth.
+TEST(CliGl, ManyVolumesRenderOnTheCpuWithANote) {
+    std::string dir = tu::temp_dir("cli_gl_many");
+    std::string cfg = dir + "/atlas.json";
+    tu::write_text(cfg, R"({"data": {"ct": "phantom", "phantom": {"size": 48}, "atlas": {"parcels": 2}},
+        "render": {"size": [64, 64]}})");
+    Result r = run("render " + cfg + " -o " + dir + "/a.png --backend gl --stats");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("at most 10 volumes"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("rendering on the CPU"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("input port index"), std::string::npos) << "VTK's port errors: " << r.err;
+    EXPECT_EQ(r.out.find("gl: "), std::string::npos) << r.out;
+    EXPECT_EQ(mvr::read_png(dir + "/a.png").width, 64);
+}
+
 TEST(CliGl, BadBackendNames) {
     std::string dir = tu::temp_dir("cli_gl_bad");
     std::string cfg = config(dir, kCubes, R"(, "backend": "vulkan")");

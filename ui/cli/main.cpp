@@ -163,6 +163,13 @@ int cmd_render(const Args& a) {
                      integrator_name(s.plan.settings.integrator));
         used = "cpu";
     }
+    if (used == "gl" && static_cast<int>(s.plan.volumes.size()) > cli::gl_max_volumes()) {
+        std::fprintf(stderr,
+                     "mvr: the GL backend takes at most %d volumes through vtkMultiVolume (VTK's input "
+                     "ports), the scene has %zu; rendering on the CPU\n",
+                     cli::gl_max_volumes(), s.plan.volumes.size());
+        used = "cpu";
+    }
     if (a.flag("--reference")) {
         im = render_reference(s.plan.volumes, s.camera, s.plan.settings);
     } else if (used == "gl") {

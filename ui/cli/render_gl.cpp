@@ -60,7 +60,16 @@ std::string choose_backend(const std::string& requested, std::string* note) {
     return "cpu";
 }
 
+int gl_max_volumes() {
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    return mapper->GetNumberOfInputPorts();
+}
+
 Image render_scene_gl(const Scene& s, std::string* stats) {
+    if (static_cast<int>(s.plan.volumes.size()) > gl_max_volumes())
+        fail("gl backend: the scene has " + std::to_string(s.plan.volumes.size()) +
+             " volumes, the mapper takes at most " + std::to_string(gl_max_volumes()) +
+             " (vtkMultiVolume's input ports)");
     std::string why;
     if (!gl::gl_context_available(&why)) fail("the gl backend needs OpenGL: " + why);
     const RenderSettings& st = s.plan.settings;

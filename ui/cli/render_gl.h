@@ -15,6 +15,10 @@ namespace mvr::cli {
 // "cpu" and puts the reason into `note`. Fails for any other name.
 std::string choose_backend(const std::string& requested, std::string* note);
 
+// The most volumes render_scene_gl takes: the mapper's input ports (vtkMultiVolume's, which
+// it inherits from VTK's GPU mapper: 10). `mvr render` renders a scene of more on the CPU.
+int gl_max_volumes();
+
 // Renders the scene through the mapper's GL backend, same camera and background as the CPU
 // path: an opaque linear image (alpha 1), row 0 at the top. `stats` (optional) gets timings
 // of a first frame (program build, uploads) and a second one. Fails (mvr::Error) with VTK's
