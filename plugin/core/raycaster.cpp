@@ -2012,8 +2012,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                         kernel::RayBlock& b = tr.block;
                         for (int y = by; y < std::min(y1, by + bh); ++y)
                             for (uint32_t m = (in_row[y - y0] >> (bx - x0)) & bw_bits; m; m &= m - 1) {
-                                const int x = bx + __builtin_ctz(m);
-                                if (x >= x1) break;
+                                const int x = bx + __builtin_ctz(m);  // (in_row has no bit at x1 or past it)
                                 float* out = img.pixel(x, y);
                                 ++n;
                                 const double tmax = depth.t_max

@@ -138,6 +138,7 @@ double check(const Case& c, int w, int h) {
 }  // namespace
 
 TEST(Footprint, CoversEveryPixelThatSeesABoxOnceAndLittleElse) {
+    g_alone = g_shared = 0;  // (counted by check(), for this test's trials only)
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u(-1, 1);
     for (int trial = 0; trial < 40; ++trial) {

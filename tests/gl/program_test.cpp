@@ -322,31 +322,28 @@ TEST_F(GlTest, ProgramsAreCachedBySource) {
     const std::vector<RenderVolume>& three = s.plan.volumes;
     std::vector<RenderVolume> two(three.begin(), three.begin() + 2);
     gl::GlRenderer r;
-    // Programs built so far: the scenes' and those of subsets of their volumes (draw() runs
-    // the program of the volumes a tile's rays can meet).
-    auto built = [&] { return r.counters().compiles + r.counters().subset_compiles; };
+    // The scenes' programs (`compiles`; the programs of subsets of a scene's volumes, which
+    // draw() runs where a tile's rays can meet only those, are counted apart).
+    const gl::GlCounters& c = r.counters();
     r.render_image(context(), three, s.camera, s.plan.settings);
-    EXPECT_EQ(r.counters().compiles, 1);
-    const int after_three = built();
-    // The two-volume scene's program: built now, or already as the subset program of those two
-    // volumes' tiles in the three-volume scene (the same source).
+    EXPECT_EQ(c.compiles, 1);
+    EXPECT_EQ(c.cache_hits, 0);
+    // The two-volume scene's program: built now, or found in the cache when the three-volume
+    // scene's tiles of those two volumes built it (the same source). One or the other.
     r.render_image(context(), two, s.camera, s.plan.settings);
-    const int after_two = built();
-    EXPECT_LE(after_two, after_three + 1);
+    EXPECT_EQ(c.compiles - 1 + c.cache_hits, 1);
+    const int compiles = c.compiles, hits = c.cache_hits;
     Image back = r.render_image(context(), three, s.camera, s.plan.settings);
-    EXPECT_EQ(built(), after_two) << "a program of the three-volume scene was built again";
-    EXPECT_GE(r.counters().cache_hits, 1);
+    EXPECT_EQ(c.compiles, compiles) << "the three-volume program was built again";
+    EXPECT_EQ(c.cache_hits, hits + 1);
     EXPECT_LE(image_error(back, render_scene(s)).max_abs, 1e-2);
-    // Another overlap mode is another program; switching back builds nothing.
+    // Another overlap mode is another program; switching back is a hit.
     RenderSettings st = s.plan.settings;
     st.overlap = OverlapMode::Sequential;
     r.render_image(context(), three, s.camera, st);
-    const int sequential = built();
-    EXPECT_GT(sequential, after_two);
-    const int hits = r.counters().cache_hits;
     r.render_image(context(), three, s.camera, s.plan.settings);
-    EXPECT_EQ(built(), sequential);
-    EXPECT_EQ(r.counters().cache_hits, hits + 1);
+    EXPECT_EQ(c.compiles, compiles + 1);
+    EXPECT_EQ(c.cache_hits, hits + 2);
 }
 
 TEST_F(GlTest, SharedGridIsUploadedOnce) {

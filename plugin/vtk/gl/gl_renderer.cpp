@@ -49,8 +49,8 @@ namespace {
 
 // Programs of subsets of a scene's volumes (draw()): at most so many per scene, and so many
 // built in one draw (a compile takes tens to hundreds of milliseconds on llvmpipe: a scene of
-// many volumes gets its subset programs over its first frames, the largest groups first, and
-// its first frame stays about as quick as with the scene's program alone).
+// many volumes gets its subset programs over its first frames, the largest groups first,
+// instead of all of them in its first one).
 constexpr int kMaxSubsetPrograms = 16;
 constexpr int kSubsetCompilesPerDraw = 2;
 
