@@ -237,6 +237,54 @@ struct Packet {
         one_stretch = true;
     }
 };
+// A queue of rays through one volume, each a single stretch of samples (no gap, no other
+// volume on it): the rays of a tile that meet just one volume without bricks (most rays of a
+// scene of separate boxes). The kernel keeps every vector lane busy: a lane whose ray is done
+// (terminated or out of the volume) takes the queue's next ray, a vector of rays' worth of
+// arithmetic at a time, so that the short rays of a silhouette or of an opaque face do not
+// leave lanes idle while the longest ray of a packet goes on (kernel_simd.cpp, queue_impl).
+struct RayQueue {
+    static constexpr int kCap = 256;  // a 16 x 16 tile's rays
+    static constexpr int kPad = kMaxPacket;  // whole-vector loads and stores past the end
+    const VolumeSetup* vol = nullptr;
+    int n = 0;
+    int64_t base = 0;  // the rays' sample origin (first and last relative to it, in int32)
+    // Ray r, structure of arrays: f[a][r] for a = 0..7 the index position of its first sample
+    // (x y z), the index step (x y z), the partial lengths of its first and last sample; k[0][r],
+    // k[1][r] its first and last sample relative to base.
+    alignas(64) float f[8][kCap + kPad];
+    alignas(64) int32_t k[2][kCap + kPad];
+    // Results in the order the rays finished: ray[i] is the ray of result i; the colour
+    // premultiplied, the optical depth as a compensated sum (tau = sum - comp), the opacity
+    // 1 - exp(-tau) in float (the pixel's alpha), and where a terminated ray stopped.
+    alignas(64) int32_t ray[kCap + kPad];
+    alignas(64) float r[kCap + kPad], g[kCap + kPad], b[kCap + kPad];
+    alignas(64) float sum[kCap + kPad], comp[kCap + kPad], opacity[kCap + kPad];
+    alignas(64) int32_t k_stop[kCap + kPad], terminated[kCap + kPad];
+    double tau_stop = INFINITY;
+    uint64_t taken = 0;       // samples classified
+    uint64_t lane_slots = 0;  // vector lanes the classifications ran
+    uint64_t refills = 0;     // times lanes took new rays (the first fill included)
+    // Ray r's arrays from a packet lane's values (kb, ke absolute).
+    void set(int r_, int64_t kb, int64_t ke, float len_b, float len_e, const float p[3], const float step[3]) {
+        for (int c = 0; c < 3; ++c) {
+            f[c][r_] = p[c];
+            f[3 + c][r_] = step[c];
+        }
+        f[6][r_] = len_b;
+        f[7][r_] = len_e;
+        k[0][r_] = static_cast<int32_t>(kb - base);
+        k[1][r_] = static_cast<int32_t>(ke - base);
+    }
+    void clear() {
+        vol = nullptr;
+        n = 0;
+        taken = lane_slots = refills = 0;
+    }
+};
+// Traces the queue's rays; results in the queue's result arrays, one per ray.
+void trace_queue_simd(RayQueue& q);
+
 // The rays of a packet's pixels, for the slab tests of box_rays_simd.
 struct RayBlock {
     int n = 0;  // rays (lanes); the arrays are read in whole vectors up to kMaxPacket

@@ -850,6 +850,43 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
     return -1;
 }
 
+// A lane's ray in one volume, as the packets' vectors hold it: its first and last sample kb,
+// ke (relative to the packet's origin), the index position of kb (p) and the index step (s),
+// the partial lengths lb, le of kb and ke.
+struct LaneRay {
+    VI kb, ke;
+    VF p[3], s[3];
+    VF lb, le;
+};
+
+// Sample vk of each lane of `lanes` on its ray in volume v, classified: premultiplied colour
+// pr, pg, pb and optical depth tau, 0 on the other lanes; the opacity alpha too where the
+// volume has a mask or need_alpha. False when no lane has a sample (mask 0 everywhere).
+template <ScalarType kType, bool kMask>
+HWY_INLINE bool lane_sample(const VolumeSetup& v, const LaneRay& ray, VI vk, hn::Mask<DF> lanes, bool need_alpha,
+                            VF& pr, VF& pg, VF& pb, VF& alpha, VF& tau) {
+    const DF df;
+    const VF zero = hn::Zero(df);
+    const VF fk = hn::ConvertTo(df, hn::Sub(vk, ray.kb));
+    const VF x = in_box(v, 0, fk, ray.s[0], ray.p[0]), y = in_box(v, 1, fk, ray.s[1], ray.p[1]),
+             z = in_box(v, 2, fk, ray.s[2], ray.p[2]);
+    const auto is_b = hn::RebindMask(df, hn::Eq(vk, ray.kb));
+    const auto is_e = hn::RebindMask(df, hn::Eq(vk, ray.ke));
+    const VF len = hn::IfThenElse(is_e, ray.le, hn::IfThenElse(is_b, ray.lb, hn::Set(df, v.ds)));
+    alpha = zero;
+    if constexpr (kMask) {
+        VF cr, cg, cb;
+        if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
+            return false;
+        pr = hn::Mul(alpha, cr), pg = hn::Mul(alpha, cg), pb = hn::Mul(alpha, cb);
+        tau = hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
+    } else {
+        if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau)) return false;
+        if (need_alpha) alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
+    }
+    return true;
+}
+
 // The packet path (kernel.h): one ray per lane, one sample per live lane and step. The lane
 // arrays hold each lane's sample index, its current stretch (end and set of volumes) and, per
 // volume of the packet, the lane's ray in that volume (position of its first sample, step,
@@ -858,7 +895,7 @@ HWY_INLINE int direct_impl(const VolumeSetup& v, const Run& run, RayAcc& acc, in
 // without double lanes.
 // kOne: the packet has one volume (most packets), so every live lane is on it and no lane
 // has co-located samples: the step needs no per-volume masks, counts or slots.
-template <ScalarType kType, bool kMask, bool kOne>
+template <ScalarType kType, bool kMask, bool kOne, bool kFlat>
 HWY_NOINLINE void packet_impl(Packet& p) {
     const DF df;
     const DI di;
@@ -882,7 +919,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     for (int l = 0; l < p.lanes; ++l) p.terminated[l] = false;
     // Every lane with one stretch, its ray through the packet's one volume (most packets): the
     // lanes' state is their first and last sample in the lane arrays, no per-lane pass.
-    const bool one_stretch = kOne && p.one_stretch;
+    static_assert(!kFlat || kOne, "one stretch per lane: one volume");
+    const bool one_stretch = kFlat;
     if (!one_stretch)
         for (int l = 0; l < p.lanes; ++l) {
             at[l] = p.first[l];
@@ -944,27 +982,14 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             const VolumeSetup& v = *p.vols[static_cast<size_t>(j)];
             const float* f = F + static_cast<size_t>(j) * 8 * M;
             const int32_t* n = I + static_cast<size_t>(j) * 2 * M;
-            const VI kb = hn::LoadU(di, n), ke = hn::LoadU(di, n + M);
-            const VF fk = hn::ConvertTo(df, hn::Sub(vk, kb));
-            auto pos = [&](int a) { return in_box(v, a, fk, hn::LoadU(df, f + (3 + a) * M), hn::LoadU(df, f + a * M)); };
-            const VF x = pos(0), y = pos(1), z = pos(2);
-            const auto is_b = hn::RebindMask(df, hn::Eq(vk, kb));
-            const auto is_e = hn::RebindMask(df, hn::Eq(vk, ke));
-            const VF len = hn::IfThenElse(is_e, hn::LoadU(df, f + 7 * M),
-                                          hn::IfThenElse(is_b, hn::LoadU(df, f + 6 * M), hn::Set(df, v.ds)));
-            VF pr, pg, pb, alpha = zero, tau;
+            VF pr, pg, pb, alpha, tau;
             vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, lanes)));
             slots += static_cast<uint64_t>(N);
-            if constexpr (kMask) {
-                VF cr, cg, cb;
-                if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
-                    continue;
-                pr = hn::Mul(alpha, cr), pg = hn::Mul(alpha, cg), pb = hn::Mul(alpha, cb);
-                tau = hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
-            } else {
-                if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau)) continue;
-                if (multi) alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
-            }
+            const LaneRay ray{hn::LoadU(di, n), hn::LoadU(di, n + M),
+                              {hn::LoadU(df, f), hn::LoadU(df, f + M), hn::LoadU(df, f + 2 * M)},
+                              {hn::LoadU(df, f + 3 * M), hn::LoadU(df, f + 4 * M), hn::LoadU(df, f + 5 * M)},
+                              hn::LoadU(df, f + 6 * M), hn::LoadU(df, f + 7 * M)};
+            if (!lane_sample<kType, kMask>(v, ray, vk, lanes, multi, pr, pg, pb, alpha, tau)) continue;
             if constexpr (kOne) {  // the classifiers give 0 on lanes without a sample
                 qr = pr, qg = pg, qb = pb, qt = tau;
                 continue;
@@ -1002,6 +1027,14 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         const VF t = hn::Add(ts, y);
         tc = hn::Sub(hn::Sub(t, ts), y);
         ts = t;
+        if constexpr (kFlat) {
+            const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
+            kstop = hn::IfThenElse(term, vk, kstop);
+            vterm = hn::Or(vterm, hn::VecFromMask(di, term));
+            vk = hn::Add(vk, ione);
+            vlive = hn::IfThenZeroElse(hn::Or(term, hn::Gt(vk, vhi)), vlive);
+            continue;
+        }
         const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
         if (HWY_UNLIKELY(!hn::AllFalse(di, term))) {
             kstop = hn::IfThenElse(term, vk, kstop);
@@ -1055,6 +1088,181 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         p.acc[l].g = g[l];
         p.acc[l].b = b[l];
         p.acc[l].tau = static_cast<double>(sum[l]) - static_cast<double>(comp[l]);
+    }
+}
+
+// The queue path (kernel.h, RayQueue): rays of one volume, one stretch each, a lane per ray
+// as in packet_impl's one-volume packets, every lane refilled from the queue when its ray is
+// done. A refill runs once kRefillIdle lanes are idle (or all are, at the start): the rays
+// done are written out in the order they finished (compressed vectors), the next rays of the
+// queue fill the idle lanes in lane order (each array's next vector of rays, permuted by the
+// lanes' ranks among the idle ones), and the idle lanes' sums start from zero. A vector's
+// worth of arithmetic per refill whatever the number of lanes, where the per-lane copies of a
+// refill took about as long as the steps it saved.
+// Each lane keeps its ray's arithmetic as on the packets (two-level colour sums, Kahan's
+// compensated depth), except that the colour's 16-step groups start where the queue's steps
+// are, not at the ray's first sample (a rounding difference of a few ulp).
+constexpr int kRefillIdle = 4;
+
+// Puts the first lanes of a vector into the lanes of mask m in lane order (lane i of m's
+// lanes gets element i); the other lanes keep `old`. A native expand on AVX-512, else a
+// permutation by the lanes' ranks among m's.
+struct LaneExpand {
+    hn::Mask<DI> m;
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+    explicit LaneExpand(hn::Mask<DI> mask) : m(mask) {}
+    HWY_INLINE VI operator()(VI old, VI v) const { return VI{_mm512_mask_expand_epi32(old.raw, m.raw, v.raw)}; }
+    HWY_INLINE VF operator()(VF old, VF v) const { return VF{_mm512_mask_expand_ps(old.raw, m.raw, v.raw)}; }
+#else
+    VI rank;
+    explicit LaneExpand(hn::Mask<DI> mask) : m(mask) {
+        const DI di;
+        const int N = static_cast<int>(hn::Lanes(di));
+        const VI lane = hn::Iota(di, 0), izero = hn::Zero(di);
+        // Exclusive prefix count of m: how many of m's lanes lie below each lane.
+        VI c = hn::IfThenElseZero(m, hn::Set(di, 1));
+        for (int sh = 1; sh < N; sh *= 2) {
+            const VI up = hn::TableLookupLanes(c, hn::IndicesFromVec(di, hn::Max(hn::Sub(lane, hn::Set(di, sh)), izero)));
+            c = hn::Add(c, hn::IfThenElseZero(hn::Gt(lane, hn::Set(di, sh - 1)), up));
+        }
+        rank = hn::Max(hn::Sub(c, hn::Set(di, 1)), izero);
+    }
+    HWY_INLINE VI operator()(VI old, VI v) const {
+        const DI di;
+        return hn::IfThenElse(m, hn::TableLookupLanes(v, hn::IndicesFromVec(di, rank)), old);
+    }
+    HWY_INLINE VF operator()(VF old, VF v) const {
+        const DF df;
+        return hn::IfThenElse(hn::RebindMask(df, m), hn::TableLookupLanes(v, hn::IndicesFromVec(df, rank)), old);
+    }
+#endif
+};
+
+template <ScalarType kType, bool kMask>
+HWY_NOINLINE void queue_impl(RayQueue& q) {
+    const DF df;
+    const DI di;
+    const int N = static_cast<int>(hn::Lanes(df));
+    static_assert(hn::MaxLanes(DF()) <= RayQueue::kPad, "a whole vector past the queue's end stays in its arrays");
+    const VolumeSetup& v = *q.vol;
+    const VF zero = hn::Zero(df);
+    const VI izero = hn::Zero(di), ione = hn::Set(di, 1), none = hn::Set(di, -1);
+    const VF stop = hn::Set(df, q.tau_stop < 3e38 ? static_cast<float>(q.tau_stop) : INFINITY);
+    const int idle_at = std::min(kRefillIdle, N);
+    const int n = q.n;
+    // Lane state: the ray (-1: none), its ray in the volume, the sample, live (-1) or not.
+    VI vray = none, vk = izero, vlive = izero;
+    LaneRay ray{izero, none, {zero, zero, zero}, {zero, zero, zero}, zero, zero};
+    VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
+    VF part_r = zero, part_g = zero, part_b = zero;
+    VI kstop = izero, vterm = izero, vtaken = izero;
+    uint64_t slots = 0, refills = 0;
+    int next = 0, done = 0;
+    auto flush_taken = [&] {
+        q.taken += static_cast<uint64_t>(static_cast<uint32_t>(hn::GetLane(hn::SumOfLanes(di, vtaken))));
+        vtaken = izero;
+    };
+    for (int step = 1;; ++step) {
+        const auto idle = hn::Eq(vlive, izero);
+        const int n_idle = static_cast<int>(hn::CountTrue(di, idle));
+        if (HWY_UNLIKELY(n_idle == N || (n_idle >= idle_at && next < n))) {
+            // The idle lanes' rays done, in lane order after the ones written before.
+            const auto out = hn::And(idle, hn::Ne(vray, none));
+            if (!hn::AllFalse(di, out)) {
+                const auto outf = hn::RebindMask(df, out);
+                hn::StoreU(hn::Compress(vray, out), di, q.ray + done);
+                hn::StoreU(hn::Compress(hn::Add(ar, part_r), outf), df, q.r + done);
+                hn::StoreU(hn::Compress(hn::Add(ag, part_g), outf), df, q.g + done);
+                hn::StoreU(hn::Compress(hn::Add(ab, part_b), outf), df, q.b + done);
+                hn::StoreU(hn::Compress(ts, outf), df, q.sum + done);
+                hn::StoreU(hn::Compress(tc, outf), df, q.comp + done);
+                hn::StoreU(hn::Compress(kstop, out), di, q.k_stop + done);
+                hn::StoreU(hn::Compress(vterm, out), di, q.terminated + done);
+                done += static_cast<int>(hn::CountTrue(di, out));
+            }
+            if (next >= n) break;  // every lane idle and no ray left
+            ++refills;
+            // The next rays into the idle lanes, in lane order (the first idle lanes when fewer
+            // rays are left than lanes idle).
+            auto take = idle;
+            if (HWY_UNLIKELY(n - next < n_idle)) {
+                const LaneExpand e(idle);
+                // Lane l of idle takes ray rank(l): those of rank below the rays left.
+                const VI rk = e(izero, hn::Iota(di, 0));
+                take = hn::And(idle, hn::Lt(rk, hn::Set(di, n - next)));
+            }
+            const LaneExpand e(idle);  // (lanes of idle not in take get rays past the queue: masked below)
+            ray.kb = hn::IfThenElse(take, e(ray.kb, hn::LoadU(di, q.k[0] + next)), ray.kb);
+            ray.ke = hn::IfThenElse(take, e(ray.ke, hn::LoadU(di, q.k[1] + next)), ray.ke);
+            const auto takef = hn::RebindMask(df, take);
+            auto load_f = [&](const float* a, VF old) { return hn::IfThenElse(takef, e(old, hn::LoadU(df, a + next)), old); };
+            for (int a = 0; a < 3; ++a) {
+                ray.p[a] = load_f(q.f[a], ray.p[a]);
+                ray.s[a] = load_f(q.f[3 + a], ray.s[a]);
+            }
+            ray.lb = load_f(q.f[6], ray.lb);
+            ray.le = load_f(q.f[7], ray.le);
+            vk = hn::IfThenElse(take, ray.kb, vk);
+            vray = hn::IfThenElse(take, e(vray, hn::Iota(di, next)), hn::IfThenElse(idle, none, vray));
+            vlive = hn::IfThenElse(take, none, vlive);
+            next += static_cast<int>(hn::CountTrue(di, take));
+            const auto idlef = hn::RebindMask(df, idle);
+            ar = hn::IfThenZeroElse(idlef, ar), ag = hn::IfThenZeroElse(idlef, ag), ab = hn::IfThenZeroElse(idlef, ab);
+            part_r = hn::IfThenZeroElse(idlef, part_r), part_g = hn::IfThenZeroElse(idlef, part_g);
+            part_b = hn::IfThenZeroElse(idlef, part_b);
+            ts = hn::IfThenZeroElse(idlef, ts), tc = hn::IfThenZeroElse(idlef, tc);
+            kstop = hn::IfThenZeroElse(idle, kstop), vterm = hn::IfThenZeroElse(idle, vterm);
+        }
+        const auto alive = hn::RebindMask(df, hn::Ne(vlive, izero));
+        VF qr, qg, qb, alpha, qt;
+        vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, alive)));
+        slots += static_cast<uint64_t>(N);
+        if (!lane_sample<kType, kMask>(v, ray, vk, alive, false, qr, qg, qb, alpha, qt)) qr = qg = qb = qt = zero;
+        // Front to back: the sample's colour attenuated by the depth in front of it.
+        const VF T = exp_neg(ts);
+        part_r = hn::MulAdd(T, qr, part_r);
+        part_g = hn::MulAdd(T, qg, part_g);
+        part_b = hn::MulAdd(T, qb, part_b);
+        if ((step & 15) == 0) {
+            ar = hn::Add(ar, part_r), ag = hn::Add(ag, part_g), ab = hn::Add(ab, part_b);
+            part_r = part_g = part_b = zero;
+            if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
+        }
+        const VF y = hn::Sub(qt, tc);
+        const VF t = hn::Add(ts, y);
+        tc = hn::Sub(hn::Sub(t, ts), y);
+        ts = t;
+        // Terminated, or past the last sample: done (no branch: lanes end at most steps).
+        const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
+        kstop = hn::IfThenElse(term, vk, kstop);
+        vterm = hn::Or(vterm, hn::VecFromMask(di, term));
+        vk = hn::Add(vk, ione);
+        vlive = hn::IfThenZeroElse(hn::Or(term, hn::Gt(vk, ray.ke)), vlive);
+    }
+    flush_taken();
+    q.lane_slots += slots;
+    q.refills += refills;
+    for (int i = 0; i < done; i += N)
+        hn::Store(hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(hn::Load(df, q.sum + i), hn::Load(df, q.comp + i))))), df,
+                  q.opacity + i);
+}
+
+template <ScalarType kType>
+void trace_queue_t(RayQueue& q) {
+    if (q.vol->mask)
+        queue_impl<kType, true>(q);
+    else
+        queue_impl<kType, false>(q);
+}
+
+void TraceQueue(RayQueue& q) {
+    if (q.n == 0 || !q.vol) return;
+    switch (q.vol->type) {
+        case ScalarType::Int16: return trace_queue_t<ScalarType::Int16>(q);
+        case ScalarType::UInt16: return trace_queue_t<ScalarType::UInt16>(q);
+        case ScalarType::UInt8: return trace_queue_t<ScalarType::UInt8>(q);
+        case ScalarType::Float32: return trace_queue_t<ScalarType::Float32>(q);
+        default: return;  // not reached: queues hold vector-path volumes only
     }
 }
 
@@ -1120,10 +1328,12 @@ HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const RayBlock& b, BoxRays& 
 
 template <ScalarType kType, bool kMask>
 void trace_packet_t(Packet& p) {
-    if (p.vols.size() == 1)
-        packet_impl<kType, kMask, true>(p);
+    if (p.vols.size() == 1 && p.one_stretch)
+        packet_impl<kType, kMask, true, true>(p);
+    else if (p.vols.size() == 1)
+        packet_impl<kType, kMask, true, false>(p);
     else
-        packet_impl<kType, kMask, false>(p);
+        packet_impl<kType, kMask, false, false>(p);
 }
 
 void TracePacket(Packet& p) {
@@ -1241,12 +1451,14 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(Composite);
 HWY_EXPORT(SampleDirect);
 HWY_EXPORT(TracePacket);
+HWY_EXPORT(TraceQueue);
 HWY_EXPORT(PacketLanes);
 HWY_EXPORT(BoxRaysImpl);
 
 void box_rays_simd(const VolumeSetup& v, const RayBlock& b, BoxRays& out) { HWY_DYNAMIC_DISPATCH(BoxRaysImpl)(v, b, out); }
 
 void trace_packet_simd(Packet& p) { HWY_DYNAMIC_DISPATCH(TracePacket)(p); }
+void trace_queue_simd(RayQueue& q) { HWY_DYNAMIC_DISPATCH(TraceQueue)(q); }
 int packet_lanes() { return HWY_DYNAMIC_DISPATCH(PacketLanes)(); }
 
 int sample_direct_simd(const VolumeSetup& v, const Run& run, RayAcc& acc, int* taken) {

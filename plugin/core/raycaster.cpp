@@ -898,6 +898,7 @@ struct alignas(128) Tracer {
         packet.clear();
         packet_lo = std::numeric_limits<int64_t>::max();
         packet_hi = std::numeric_limits<int64_t>::min();
+        queue.clear();
         block.n = 0;
     }
 
@@ -1544,6 +1545,10 @@ struct alignas(128) Tracer {
             hit[nh++] = static_cast<int>(c);
         }
         if (nh == 0) return true;
+        if (nh == 1) {
+            queue_lane(&(*vs_)[static_cast<size_t>(cand[static_cast<size_t>(hit[0])])], boxes[static_cast<size_t>(hit[0])], l);
+            return true;
+        }
         if (nh == 2 && boxes[static_cast<size_t>(hit[1])].kb[l] < boxes[static_cast<size_t>(hit[0])].kb[l])
             std::swap(hit[0], hit[1]);
         int64_t kb[2], ke[2];
@@ -1575,6 +1580,63 @@ struct alignas(128) Tracer {
         ++stats.rays;
         end_lane(nh, kb, ke, bits, block_out[l]);
         return true;
+    }
+
+    // ---- The queue of one volume's rays (kernel.h, RayQueue) --------------------------------------
+    kernel::RayQueue queue;
+    float* queue_out[kernel::RayQueue::kCap] = {};
+    int64_t queue_lo = 0, queue_hi = 0;  // the queue's sample range (32-bit indices)
+
+    // Lane l of the block, whose ray meets volume v alone (box B), into the queue; the queue is
+    // traced first when it is full or holds another volume's rays, or when the ray's samples
+    // lie too far from its others for 32-bit indices.
+    void queue_lane(const VolumeSetup* v, const kernel::BoxRays& B, int l) {
+        const int64_t kb = static_cast<int64_t>(B.kb[l]), ke = static_cast<int64_t>(B.ke[l]);
+        if (queue.n > 0 && (queue.n == kernel::RayQueue::kCap || queue.vol != v ||
+                            std::max(queue_hi, ke) - std::min(queue_lo, kb) >= kernel::kPacketSpan))
+            flush_queue();
+        if (queue.n == 0) {
+            queue.vol = v;
+            queue.base = kb - kernel::kPacketSpan;
+            queue_lo = kb;
+            queue_hi = ke;
+        }
+        queue_lo = std::min(queue_lo, kb);
+        queue_hi = std::max(queue_hi, ke);
+        float p[3], step[3];
+        for (int c = 0; c < 3; ++c) p[c] = static_cast<float>(B.p0[c][l]), step[c] = static_cast<float>(B.d[c][l] * block.ds);
+        queue.set(queue.n, kb, ke, static_cast<float>(B.len_b[l]), static_cast<float>(B.len_e[l]), p, step);
+        queue_out[queue.n++] = block_out[l];
+        stats.samples_inside += static_cast<uint64_t>(ke - kb + 1);
+        ++stats.rays;
+    }
+
+    // Traces the queue's rays and writes their pixels and statistics.
+    void flush_queue() {
+        if (queue.n == 0) return;
+        kernel::RayQueue& q = queue;
+        q.tau_stop = tau_stop;
+        kernel::trace_queue_simd(q);
+        stats.samples += q.taken;
+        stats.packet_samples += q.taken;
+        stats.packet_lane_slots += q.lane_slots;
+        stats.packet_rays += static_cast<uint64_t>(q.n);
+        for (int i = 0; i < q.n; ++i) {
+            const int r = q.ray[i];
+            int32_t k_stop = q.k[1][r];
+            if (q.terminated[i]) {
+                ++stats.terminated;
+                k_stop = q.k_stop[i];
+            }
+            stats.samples_needed += static_cast<uint64_t>(k_stop - q.k[0][r] + 1);
+            kernel::RayAcc acc;
+            acc.r = q.r[i];
+            acc.g = q.g[i];
+            acc.b = q.b[i];
+            acc.tau = static_cast<double>(q.sum[i]) - static_cast<double>(q.comp[i]);
+            write_pixel(acc, q.opacity[i], queue_out[r]);
+        }
+        q.clear();
     }
 
     // The stretches of a lane with one or two pieces (samples kb[i]..ke[i] of the volumes in
@@ -2034,7 +2096,10 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                     }
                 // The blocks' rays fill packets in turn (not one packet per block, which at the
                 // volumes' silhouettes would leave lanes empty); the last one is traced here.
-                if (packets) tr.finish_packet();
+                if (packets) {
+                    tr.finish_packet();
+                    tr.flush_queue();
+                }
                 tr.stats.pixels_traced += n;
             },
             progress);
