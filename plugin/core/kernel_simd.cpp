@@ -1093,12 +1093,13 @@ HWY_NOINLINE void packet_impl(Packet& p) {
 
 // The queue path (kernel.h, RayQueue): rays of one volume, one stretch each, a lane per ray
 // as in packet_impl's one-volume packets, every lane refilled from the queue when its ray is
-// done. A refill runs once kRefillIdle lanes are idle (or all are, at the start): the rays
-// done are written out in the order they finished (compressed vectors), the next rays of the
-// queue fill the idle lanes in lane order (each array's next vector of rays, permuted by the
-// lanes' ranks among the idle ones), and the idle lanes' sums start from zero. A vector's
-// worth of arithmetic per refill whatever the number of lanes, where the per-lane copies of a
-// refill took about as long as the steps it saved.
+// done. A refill runs once kRefillIdle lanes are idle (half the lanes of a narrower vector),
+// or all are (at the start): the rays done are written out in the order they finished
+// (compressed vectors), the next rays of the queue fill the idle lanes in lane order (each
+// array's next vector of rays, expanded into the idle lanes), and the idle lanes' sums start
+// from zero. A vector's worth of arithmetic per refill whatever the number of lanes (copying
+// rays lane by lane, a refill took about as long as the steps it saved). Refilling at every
+// idle lane measured no faster than at 4 of 16, with a refill every other step on short rays.
 // Each lane keeps its ray's arithmetic as on the packets (two-level colour sums, Kahan's
 // compensated depth), except that the colour's 16-step groups start where the queue's steps
 // are, not at the ray's first sample (a rounding difference of a few ulp).
@@ -1107,6 +1108,19 @@ constexpr int kRefillIdle = 4;
 // Puts the first lanes of a vector into the lanes of mask m in lane order (lane i of m's
 // lanes gets element i); the other lanes keep `old`. A native expand on AVX-512, else a
 // permutation by the lanes' ranks among m's.
+#if !(HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL)
+// For LaneExpand: rank[m][l], lane l's rank among the lanes of the 8-bit mask m.
+struct RankTable {
+    int32_t rank[256][8] = {};
+    constexpr RankTable() {
+        for (int m = 0; m < 256; ++m)
+            for (int l = 0, c = 0; l < 8; ++l)
+                if (m >> l & 1) rank[m][l] = c++;
+    }
+};
+constexpr RankTable kRanks{};
+#endif
+
 struct LaneExpand {
     hn::Mask<DI> m;
 #if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
@@ -1114,18 +1128,15 @@ struct LaneExpand {
     HWY_INLINE VI operator()(VI old, VI v) const { return VI{_mm512_mask_expand_epi32(old.raw, m.raw, v.raw)}; }
     HWY_INLINE VF operator()(VF old, VF v) const { return VF{_mm512_mask_expand_ps(old.raw, m.raw, v.raw)}; }
 #else
+    // Vectors of at most 8 lanes: each lane's rank among a mask's lanes from a table by the
+    // mask's bits (a prefix count in vectors took three permutations and more).
     VI rank;
     explicit LaneExpand(hn::Mask<DI> mask) : m(mask) {
+        static_assert(hn::MaxLanes(DI()) <= 8, "one byte of mask bits");
         const DI di;
-        const int N = static_cast<int>(hn::Lanes(di));
-        const VI lane = hn::Iota(di, 0), izero = hn::Zero(di);
-        // Exclusive prefix count of m: how many of m's lanes lie below each lane.
-        VI c = hn::IfThenElseZero(m, hn::Set(di, 1));
-        for (int sh = 1; sh < N; sh *= 2) {
-            const VI up = hn::TableLookupLanes(c, hn::IndicesFromVec(di, hn::Max(hn::Sub(lane, hn::Set(di, sh)), izero)));
-            c = hn::Add(c, hn::IfThenElseZero(hn::Gt(lane, hn::Set(di, sh - 1)), up));
-        }
-        rank = hn::Max(hn::Sub(c, hn::Set(di, 1)), izero);
+        uint8_t bits[8] = {};
+        hn::StoreMaskBits(di, m, bits);
+        rank = hn::LoadU(di, kRanks.rank[bits[0]]);
     }
     HWY_INLINE VI operator()(VI old, VI v) const {
         const DI di;
@@ -1148,11 +1159,16 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
     const VF zero = hn::Zero(df);
     const VI izero = hn::Zero(di), ione = hn::Set(di, 1), none = hn::Set(di, -1);
     const VF stop = hn::Set(df, q.tau_stop < 3e38 ? static_cast<float>(q.tau_stop) : INFINITY);
-    const int idle_at = std::min(kRefillIdle, N);
+    const int idle_at = std::max(1, std::min(kRefillIdle, N / 2));
     const int n = q.n;
     // Lane state: the ray (-1: none), its ray in the volume, the sample, live (-1) or not.
     VI vray = none, vk = izero, vlive = izero;
-    LaneRay ray{izero, none, {zero, zero, zero}, {zero, zero, zero}, zero, zero};
+    // The lanes' rays in arrays (as the packets' lane arrays), loaded at each step: kept in
+    // vectors they took ten registers, which AVX2's sixteen could not spare.
+    constexpr int M = kMaxPacket;
+    HWY_ALIGN float lf[8 * M] = {};
+    HWY_ALIGN int32_t li[2 * M] = {};
+    for (int l = 0; l < M; ++l) li[M + l] = -1;
     VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
     VF part_r = zero, part_g = zero, part_b = zero;
     VI kstop = izero, vterm = izero, vtaken = izero;
@@ -1192,17 +1208,16 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
                 take = hn::And(idle, hn::Lt(rk, hn::Set(di, n - next)));
             }
             const LaneExpand e(idle);  // (lanes of idle not in take get rays past the queue: masked below)
-            ray.kb = hn::IfThenElse(take, e(ray.kb, hn::LoadU(di, q.k[0] + next)), ray.kb);
-            ray.ke = hn::IfThenElse(take, e(ray.ke, hn::LoadU(di, q.k[1] + next)), ray.ke);
-            const auto takef = hn::RebindMask(df, take);
-            auto load_f = [&](const float* a, VF old) { return hn::IfThenElse(takef, e(old, hn::LoadU(df, a + next)), old); };
-            for (int a = 0; a < 3; ++a) {
-                ray.p[a] = load_f(q.f[a], ray.p[a]);
-                ray.s[a] = load_f(q.f[3 + a], ray.s[a]);
+            for (int a = 0; a < 2; ++a) {
+                const VI old = hn::Load(di, li + a * M);
+                hn::Store(hn::IfThenElse(take, e(old, hn::LoadU(di, q.k[a] + next)), old), di, li + a * M);
             }
-            ray.lb = load_f(q.f[6], ray.lb);
-            ray.le = load_f(q.f[7], ray.le);
-            vk = hn::IfThenElse(take, ray.kb, vk);
+            const auto takef = hn::RebindMask(df, take);
+            for (int a = 0; a < 8; ++a) {
+                const VF old = hn::Load(df, lf + a * M);
+                hn::Store(hn::IfThenElse(takef, e(old, hn::LoadU(df, q.f[a] + next)), old), df, lf + a * M);
+            }
+            vk = hn::IfThenElse(take, hn::Load(di, li), vk);
             vray = hn::IfThenElse(take, e(vray, hn::Iota(di, next)), hn::IfThenElse(idle, none, vray));
             vlive = hn::IfThenElse(take, none, vlive);
             next += static_cast<int>(hn::CountTrue(di, take));
@@ -1217,6 +1232,10 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
         VF qr, qg, qb, alpha, qt;
         vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, alive)));
         slots += static_cast<uint64_t>(N);
+        const LaneRay ray{hn::Load(di, li), hn::Load(di, li + M),
+                          {hn::Load(df, lf), hn::Load(df, lf + M), hn::Load(df, lf + 2 * M)},
+                          {hn::Load(df, lf + 3 * M), hn::Load(df, lf + 4 * M), hn::Load(df, lf + 5 * M)},
+                          hn::Load(df, lf + 6 * M), hn::Load(df, lf + 7 * M)};
         if (!lane_sample<kType, kMask>(v, ray, vk, alive, false, qr, qg, qb, alpha, qt)) qr = qg = qb = qt = zero;
         // Front to back: the sample's colour attenuated by the depth in front of it.
         const VF T = exp_neg(ts);

@@ -76,8 +76,9 @@ std::string RenderStats::str() const {
                   static_cast<unsigned long long>(terminated));
     std::string out = buf;
     if (packet_rays) {
-        std::snprintf(buf, sizeof buf, "; %llu rays in packets (%.0f%% of the lanes used)",
-                      static_cast<unsigned long long>(packet_rays),
+        std::snprintf(buf, sizeof buf, "; %llu rays in packets (%llu of them queued, lanes refilled %llu times; %.0f%% of the lanes used)",
+                      static_cast<unsigned long long>(packet_rays), static_cast<unsigned long long>(queue_rays),
+                      static_cast<unsigned long long>(queue_refills),
                       packet_lane_slots ? 100.0 * static_cast<double>(packet_samples) / packet_lane_slots : 0.0);
         out += buf;
     }
@@ -1621,6 +1622,8 @@ struct alignas(128) Tracer {
         stats.packet_samples += q.taken;
         stats.packet_lane_slots += q.lane_slots;
         stats.packet_rays += static_cast<uint64_t>(q.n);
+        stats.queue_rays += static_cast<uint64_t>(q.n);
+        stats.queue_refills += q.refills;
         for (int i = 0; i < q.n; ++i) {
             const int r = q.ray[i];
             int32_t k_stop = q.k[1][r];
@@ -2121,6 +2124,8 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
             stats->packet_samples += t.stats.packet_samples;
             stats->packet_lane_slots += t.stats.packet_lane_slots;
             stats->packet_overlap_steps += t.stats.packet_overlap_steps;
+            stats->queue_rays += t.stats.queue_rays;
+            stats->queue_refills += t.stats.queue_refills;
             stats->pixels_traced += t.stats.pixels_traced;
         }
         bool any_simd = false;

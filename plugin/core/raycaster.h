@@ -87,6 +87,10 @@ struct RenderStats {
     uint64_t packet_samples = 0;
     uint64_t packet_lane_slots = 0;
     uint64_t packet_overlap_steps = 0;  // lane steps where several volumes met (combined)
+    // Of the packet rays, those of the queues of one-volume rays whose idle lanes take the
+    // queue's next rays (kernel.h, RayQueue), and the times lanes were refilled.
+    uint64_t queue_rays = 0;
+    uint64_t queue_refills = 0;
     std::string simd;               // instruction set of the vector path, or "scalar"
     double seconds = 0;
     std::string str() const;

@@ -288,6 +288,51 @@ TEST(Paths, EveryInstructionSetGivesTheScalarPathsPicture) {
     std::printf("vector path checked on: %s\n", seen.c_str());
 }
 
+TEST(Paths, QueuedRaysKeepTheLanesBusy) {
+    // The bench's three cubes 8 apart: small on screen, rays of 15 samples on average (the
+    // ramp is opaque), each meeting one cube. Their tiles' rays go to queues whose idle lanes
+    // take the next rays; packets of a ray per lane used 0.74 of the lanes on AVX-512 (0.79 on
+    // AVX2, 0.84 on SSE4), the queues 0.90 (0.89, 0.92). Every target, against the per-ray path.
+    Restore restore;
+    struct TargetReset {
+        ~TargetReset() { kernel::use_simd_target(""); }
+    } reset;
+    CubesDesc d;
+    d.count = 3;
+    d.gap = 8;
+    CubesScene cs = make_cubes(d);
+    CameraDesc cd;
+    cd.azimuth = 30;
+    cd.elevation = 20;
+    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    RenderSettings st;
+    st.width = st.height = 512;
+    st.sample_array = true;
+    RenderStats rs;
+    const Image per_ray = render_cpu(cs.volumes, cam, st, &rs);
+    ASSERT_GT(rs.rays, 1000u);
+    st.sample_array = false;
+    for (const std::string& t : kernel::simd_targets()) {
+        ASSERT_TRUE(kernel::use_simd_target(t)) << t;
+        if (kernel::packet_lanes() < 4) continue;  // (no packets: ray by ray)
+        RenderStats s;
+        const Image q = render_cpu(cs.volumes, cam, st, &s);
+        EXPECT_EQ(s.rays, rs.rays) << t;
+        EXPECT_GT(s.queue_rays, s.rays * 9 / 10) << t;
+        EXPECT_GT(s.queue_refills, 0u) << t;
+        EXPECT_LE(s.samples, s.samples_needed) << t;
+        EXPECT_EQ(s.terminated, rs.terminated) << t;
+        const double use = static_cast<double>(s.packet_samples) / static_cast<double>(s.packet_lane_slots);
+        EXPECT_GT(use, kernel::packet_lanes() == 4 ? 0.88 : 0.85) << t;
+        const ImageError e = image_error(q, per_ray);
+        EXPECT_LE(e.max_abs, 2e-4) << t << " " << e.str();
+        std::printf("%s: %d lanes, %.3f of them used, %llu rays queued, %llu refills\n", t.c_str(),
+                    kernel::packet_lanes(), use, static_cast<unsigned long long>(s.queue_rays),
+                    static_cast<unsigned long long>(s.queue_refills));
+    }
+    EXPECT_GT(image_error(per_ray, Image(per_ray.width, per_ray.height)).max_abs, 0.2) << "something is drawn";
+}
+
 TEST(Paths, PacketsHonourTheDepthLimit) {
     // Opaque geometry in front (a per-pixel t_max) cuts every lane's ray where it cuts the
     // per-ray path's.
