@@ -1,6 +1,7 @@
 #include "raycaster.h"
 
 #include <algorithm>
+#include <cstring>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -763,89 +764,168 @@ void brick_visibility(const RenderVolume& v, const std::string& tf_key, VolumeSe
     s.skip = kernel::skipping_enabled() && visible < 0.85 * static_cast<double>(b->lo.size());
 }
 
-std::vector<VolumeSetup> setup_volumes(const std::vector<RenderVolume>& volumes,
-                                       const RenderSettings& st, const Frame& fr) {
-    std::vector<VolumeSetup> out;
-    out.reserve(volumes.size());
-    for (const auto& v : volumes) {
-        if (!v.grid || !v.grid->data) fail("render: volume \"" + v.name + "\" has no voxels");
-        if (v.crop.empty()) continue;
-        const Grid& g = *v.grid;
-        if (g.data->size() < g.bytes())
-            fail("render: volume \"" + v.name + "\": voxel buffer smaller than its grid");
-        VolumeSetup s;
-        bool ok = true;
-        s.world_to_index = inverse(v.index_to_world(), &ok);
-        if (!ok) fail("render: volume \"" + v.name + "\" has a singular transform");
-        v.index_bounds(s.lo, s.hi);
-        for (int a = 0; a < 3; ++a) {
-            s.flo[a] = static_cast<float>(s.lo[a]);
-            s.fhi[a] = static_cast<float>(s.hi[a]);
-            s.dims[a] = g.dims[a];
-        }
-        const Mat4& W = s.world_to_index;
-        if (fr.parallel) {
-            s.o0 = W.point(fr.pos);
-            s.oR = W.vector(fr.right);
-            s.oU = W.vector(fr.up);
-            s.dF = W.vector(fr.fwd);
-            s.dR = s.dU = {0, 0, 0};
-        } else {
-            s.o0 = W.point(fr.pos);
-            s.oR = s.oU = {0, 0, 0};
-            s.dF = W.vector(fr.fwd);
-            s.dR = W.vector(fr.right);
-            s.dU = W.vector(fr.up);
-        }
-        s.voxels = g.data->data();
-        s.type = g.type;
-        s.sy = g.dims[0];
-        s.sz = static_cast<int64_t>(g.dims[0]) * g.dims[1];
-        s.total_bytes = g.bytes();
-        if (v.mask) {
-            auto cs = v.crop.size();
-            if (v.mask->size() != v.crop.voxel_count())
-                fail("render: mask of volume \"" + v.name + "\" does not match its crop box");
-            s.mask = v.mask->data();
-            for (int a = 0; a < 3; ++a) {
-                s.mdims[a] = cs[a];
-                s.mlo[a] = static_cast<float>(v.crop.lo[a]);
-            }
-            s.msy = cs[0];
-            s.msz = static_cast<int64_t>(cs[0]) * cs[1];
-            s.mask_bytes = v.mask->size();
-        }
-        const std::string tf_key = v.tf.cache_key();
-        s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size, !v.mask);
-        s.lut_top = static_cast<float>(s.lut->n - 1);
-        s.vgrid = kernel::simd_grid(s.dims, s.sy, s.sz);
-        if (s.mask) s.mgrid = kernel::simd_grid(s.mdims, s.msy, s.msz);
-        if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
-            s.seg = 2;
-            s.pre = cached_preintegration(v.tf, tf_key, st.sample_distance, st.preintegration_size);
-        } else if (st.integrator == Integrator::Trapezoid) {
-            s.seg = 1;
-        }
-        s.tf = &v.tf;
-        s.slope = static_cast<float>(g.rescale_slope);
-        s.intercept = static_cast<float>(g.rescale_intercept);
-        s.ds = static_cast<float>(st.sample_distance);
-        s.inv_unit = static_cast<float>(1.0 / v.tf.unit_distance);
-        s.linear = v.interpolation == Interpolation::Linear;
-        // The vector path: linear interpolation of 8/16-bit or float voxels, offsets in int32,
-        // and (except 8-bit, which guards its reads) x pairs that stay inside each row.
-        bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
-                       g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
-        brick_visibility(v, tf_key, s);
-        // Nearest interpolation on the vector path too, but for pre-integration (its vector
-        // classification interpolates).
-        s.simd = (s.linear || s.seg == 0) && type_ok && s.total_bytes < (size_t{1} << 30) &&
-                 (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
-                 (!s.mask || s.mask_bytes >= 4) &&
-                 (s.seg == 0 || (s.seg == 2 && s.pre->n >= 2 && s.pre->prefix_cells > 0));
-        out.push_back(std::move(s));
+// A volume's set-up but for the camera (aim): its index box, voxels, mask, tables and bricks.
+VolumeSetup volume_setup(const RenderVolume& v, const RenderSettings& st) {
+    const Grid& g = *v.grid;
+    if (g.data->size() < g.bytes())
+        fail("render: volume \"" + v.name + "\": voxel buffer smaller than its grid");
+    VolumeSetup s;
+    bool ok = true;
+    s.world_to_index = inverse(v.index_to_world(), &ok);
+    if (!ok) fail("render: volume \"" + v.name + "\" has a singular transform");
+    v.index_bounds(s.lo, s.hi);
+    for (int a = 0; a < 3; ++a) {
+        s.flo[a] = static_cast<float>(s.lo[a]);
+        s.fhi[a] = static_cast<float>(s.hi[a]);
+        s.dims[a] = g.dims[a];
     }
-    return out;
+    s.voxels = g.data->data();
+    s.type = g.type;
+    s.sy = g.dims[0];
+    s.sz = static_cast<int64_t>(g.dims[0]) * g.dims[1];
+    s.total_bytes = g.bytes();
+    if (v.mask) {
+        auto cs = v.crop.size();
+        if (v.mask->size() != v.crop.voxel_count())
+            fail("render: mask of volume \"" + v.name + "\" does not match its crop box");
+        s.mask = v.mask->data();
+        for (int a = 0; a < 3; ++a) {
+            s.mdims[a] = cs[a];
+            s.mlo[a] = static_cast<float>(v.crop.lo[a]);
+        }
+        s.msy = cs[0];
+        s.msz = static_cast<int64_t>(cs[0]) * cs[1];
+        s.mask_bytes = v.mask->size();
+    }
+    const std::string tf_key = v.tf.cache_key();
+    s.lut = cached_lut(v.tf, tf_key, g, st.sample_distance, st.lut_size, !v.mask);
+    s.lut_top = static_cast<float>(s.lut->n - 1);
+    s.vgrid = kernel::simd_grid(s.dims, s.sy, s.sz);
+    if (s.mask) s.mgrid = kernel::simd_grid(s.mdims, s.msy, s.msz);
+    if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
+        s.seg = 2;
+        s.pre = cached_preintegration(v.tf, tf_key, st.sample_distance, st.preintegration_size);
+    } else if (st.integrator == Integrator::Trapezoid) {
+        s.seg = 1;
+    }
+    s.tf = &v.tf;
+    s.slope = static_cast<float>(g.rescale_slope);
+    s.intercept = static_cast<float>(g.rescale_intercept);
+    s.ds = static_cast<float>(st.sample_distance);
+    s.inv_unit = static_cast<float>(1.0 / v.tf.unit_distance);
+    s.linear = v.interpolation == Interpolation::Linear;
+    // The vector path: linear interpolation of 8/16-bit or float voxels, offsets in int32,
+    // and (except 8-bit, which guards its reads) x pairs that stay inside each row.
+    bool type_ok = g.type == ScalarType::UInt8 || g.type == ScalarType::Int16 ||
+                   g.type == ScalarType::UInt16 || g.type == ScalarType::Float32;
+    brick_visibility(v, tf_key, s);
+    // Nearest interpolation on the vector path too, but for pre-integration (its vector
+    // classification interpolates).
+    s.simd = (s.linear || s.seg == 0) && type_ok && s.total_bytes < (size_t{1} << 30) &&
+             (g.type == ScalarType::UInt8 ? s.total_bytes >= 4 : g.dims[0] >= 2) &&
+             (!s.mask || s.mask_bytes >= 4) &&
+             (s.seg == 0 || (s.seg == 2 && s.pre->n >= 2 && s.pre->prefix_cells > 0));
+    return s;
+}
+
+// The camera's rays in the volume's index space (VolumeSetup::o0 .. dU).
+void aim(VolumeSetup& s, const Frame& fr) {
+    const Mat4& W = s.world_to_index;
+    if (fr.parallel) {
+        s.o0 = W.point(fr.pos);
+        s.oR = W.vector(fr.right);
+        s.oU = W.vector(fr.up);
+        s.dF = W.vector(fr.fwd);
+        s.dR = s.dU = {0, 0, 0};
+    } else {
+        s.o0 = W.point(fr.pos);
+        s.oR = s.oU = {0, 0, 0};
+        s.dF = W.vector(fr.fwd);
+        s.dR = W.vector(fr.right);
+        s.dU = W.vector(fr.up);
+    }
+}
+
+// What volume_setup() read of a volume and the settings: a viewer's frames (FrameBuffer) keep
+// the set-up of a volume that did not change from the frame before, and only aim it. Building
+// it again took about a microsecond per volume (the tables' and bricks' cache lookups by key,
+// the matrix inverse).
+struct KeptSetup {
+    // Held, so that no other grid or mask can come to their addresses while kept.
+    std::shared_ptr<const Grid> grid;
+    const void* voxels = nullptr;
+    std::shared_ptr<const std::vector<uint8_t>> mask;
+    size_t mask_size = 0;
+    IndexBox crop;
+    Mat4 transform;
+    TransferFunction tf;
+    Interpolation interpolation = Interpolation::Linear;
+    bool preintegrated = false, skipping = true;
+    double sample_distance = 0;
+    int lut_size = 0, preintegration_size = 0;
+    Integrator integrator = Integrator::Exponential;
+
+    template <typename T>
+    static bool same_points(const std::vector<T>& a, const std::vector<T>& b) {
+        return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+    }
+    // (A grid is immutable; its voxels and a mask are compared by address, as the tables'
+    // and bricks' caches do.)
+    bool matches(const RenderVolume& v, const RenderSettings& st) const {
+        return grid == v.grid && voxels == v.grid->data.get() && mask == v.mask &&
+               (!v.mask || mask_size == v.mask->size()) && std::memcmp(&crop, &v.crop, sizeof crop) == 0 &&
+               std::memcmp(&transform, &v.transform, sizeof transform) == 0 && tf.unit_distance == v.tf.unit_distance &&
+               same_points(tf.color, v.tf.color) && same_points(tf.opacity, v.tf.opacity) &&
+               interpolation == v.interpolation && preintegrated == v.preintegrated &&
+               skipping == kernel::skipping_enabled() && sample_distance == st.sample_distance &&
+               lut_size == st.lut_size && preintegration_size == st.preintegration_size && integrator == st.integrator;
+    }
+    void keep(const RenderVolume& v, const RenderSettings& st) {
+        grid = v.grid;
+        voxels = v.grid->data.get();
+        mask = v.mask;
+        mask_size = v.mask ? v.mask->size() : 0;
+        crop = v.crop;
+        transform = v.transform;
+        tf = v.tf;
+        interpolation = v.interpolation;
+        preintegrated = v.preintegrated;
+        skipping = kernel::skipping_enabled();
+        sample_distance = st.sample_distance;
+        lut_size = st.lut_size;
+        preintegration_size = st.preintegration_size;
+        integrator = st.integrator;
+    }
+};
+
+// The frame's volumes (those with a crop box), set up and aimed into `out`. With `kept` (a
+// viewer's FrameBuffer), out holds the frame before's set-ups: those of volumes that did not
+// change are only aimed, in place. (Written anew, the set-ups' cache lines, which the other
+// threads read in the frame before, were taken back from their cores one by one: two to three
+// microseconds of a small frame.)
+void setup_volumes(const std::vector<RenderVolume>& volumes, const RenderSettings& st, const Frame& fr,
+                   std::vector<VolumeSetup>& out, std::vector<KeptSetup>* kept) {
+    size_t n = 0;
+    for (const RenderVolume& v : volumes) {
+        if (!v.grid || !v.grid->data) fail("render: volume \"" + v.name + "\" has no voxels");
+        n += !v.crop.empty();
+    }
+    if (!kept || kept->size() != n || out.size() != n) {
+        out.clear();
+        out.resize(n);
+        if (kept) kept->assign(n, KeptSetup{});
+    }
+    size_t j = 0;
+    for (const RenderVolume& v : volumes) {
+        if (v.crop.empty()) continue;
+        if (!kept || !(*kept)[j].matches(v, st)) {
+            out[j] = volume_setup(v, st);
+            if (kept) (*kept)[j].keep(v, st);
+        }
+        out[j].tf = &v.tf;
+        aim(out[j], fr);
+        ++j;
+    }
 }
 
 struct Active {
@@ -1895,6 +1975,8 @@ PixelRect outline_rect(const Outline& o, int w, int h) {
 
 struct FrameBuffer::Scratch {
     std::vector<std::unique_ptr<Tracer>> tracers;  // one per thread of the last frames
+    std::vector<VolumeSetup> setups;  // the frame's (the tracers point into it)
+    std::vector<KeptSetup> kept;      // what each set-up was made from
     // The tile lists of render_cpu: per tile the volumes whose rectangle touches it, the tiles
     // whose list is not empty, what to do per tile and the tiles to do.
     std::vector<std::vector<int>> tile_volumes;
@@ -1925,7 +2007,9 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     auto t0 = std::chrono::steady_clock::now();
     check_settings(st);
     Frame fr = camera_frame(camera, st.width, st.height);
-    std::vector<VolumeSetup> vs = setup_volumes(volumes, st, fr);
+    if (!fb.scratch_) fb.scratch_ = std::make_unique<FrameBuffer::Scratch>();
+    std::vector<VolumeSetup>& vs = fb.scratch_->setups;
+    setup_volumes(volumes, st, fr, vs, &fb.scratch_->kept);
     constexpr int kTile = 16;
     const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
     // Every pixel ends up written: the tiles a volume touches pixel by pixel below (zero where
@@ -1937,7 +2021,6 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         fb.drawn_.assign(static_cast<size_t>(tw) * th, 1);  // unknown contents
     }
     int threads = thread_count(st.threads);
-    if (!fb.scratch_) fb.scratch_ = std::make_unique<FrameBuffer::Scratch>();
     std::vector<std::unique_ptr<Tracer>>& kept = fb.scratch_->tracers;
     while (static_cast<int>(kept.size()) < threads) kept.push_back(std::make_unique<Tracer>());
     std::vector<Tracer*> tracers;

@@ -560,6 +560,74 @@ TEST(Paths, FrameBufferKeepsNothingOfTheLastFramesSettings) {
     }
 }
 
+TEST(Paths, FrameBufferFollowsEditsOfTheVolumes) {
+    // A viewer's frames keep the set-up of each volume that did not change (its tables,
+    // bricks, index box): every edit between two frames -- of a transfer function, a
+    // transform, a crop box, a mask, the interpolation, the voxels, the sample distance, the
+    // table size, the integrator, the volumes' order -- must show in the next frame as in a
+    // render from scratch.
+    Restore restore;
+    CubesDesc d;
+    d.count = 3;
+    d.size = 32;
+    d.gap = -0.2;
+    CubesScene cs = make_cubes(d);
+    CameraDesc cd;
+    cd.azimuth = 30;
+    cd.elevation = 20;
+    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    RenderSettings st;
+    st.width = st.height = 64;
+    std::vector<RenderVolume> vols = cs.volumes;
+    FrameBuffer fb;
+    Image before;
+    int changed = 0;
+    auto frame = [&](const std::string& what, bool shows = true) {
+        const Image& kept = render_cpu(fb, vols, cam, st);
+        const Image fresh = render_cpu(vols, cam, st);
+        EXPECT_EQ(image_error(kept, fresh).max_abs, 0.0) << what;
+        if (!before.rgba.empty() && image_error(fresh, before).max_abs > 1e-3) ++changed;
+        else if (!before.rgba.empty() && shows) ADD_FAILURE() << what << ": the edit does not change the picture";
+        before = fresh;
+    };
+    frame("first");
+    vols[1].tf.opacity = {{0.0, 0.0}, {0.5, 0.9}, {1.0, 0.2}};
+    frame("opacity edit");
+    vols[1].tf.color = {{0.0, 0.1, 0.9, 0.2}, {1.0, 0.9, 0.1, 0.1}};
+    frame("colour edit");
+    vols[0].tf.unit_distance = 5.0;
+    frame("unit distance");
+    vols[2].transform = Mat4::translate({3.0, 2.0, -4.0}) * vols[2].transform;
+    frame("transform");
+    vols[0].crop.hi[2] -= 12;
+    frame("crop box");
+    auto mask = std::make_shared<std::vector<uint8_t>>(vols[1].crop.voxel_count(), uint8_t{255});
+    for (size_t i = 0; i < mask->size(); i += 3) (*mask)[i] = 0;
+    vols[1].mask = mask;
+    frame("mask");
+    vols[2].interpolation = Interpolation::Nearest;
+    frame("nearest");
+    auto grid = std::make_shared<Grid>(*vols[2].grid);
+    auto data = std::make_shared<std::vector<uint8_t>>(*grid->data);
+    for (size_t i = 0; i < data->size(); i += 2) (*data)[i] = static_cast<uint8_t>(255 - (*data)[i]);
+    grid->data = data;
+    vols[2].grid = grid;
+    frame("other voxels");
+    st.sample_distance = 0.7;
+    frame("sample distance");
+    st.lut_size = 16;
+    frame("table size");
+    st.integrator = Integrator::Preintegrated;
+    frame("pre-integration");
+    st.integrator = Integrator::Exponential;
+    frame("exponential");
+    // The same volumes in another order: each place's set-up is of another volume now (the
+    // picture changes little: the combined samples of overlaps do not depend on the order).
+    std::swap(vols[0], vols[1]);
+    frame("order", false);
+    EXPECT_GE(changed, 12);
+}
+
 TEST(Paths, VolumesBehindTheCameraCostNoRays) {
     // A camera turned away from every volume traces no pixel (each box lies wholly behind it);
     // one inside a volume still sees it (a corner behind: the whole picture is tested).
