@@ -1982,6 +1982,10 @@ struct FrameBuffer::Scratch {
     std::vector<std::vector<int>> tile_volumes;
     std::vector<int> listed, todo;
     std::vector<uint8_t> work;
+    // The tiles listed in the frame before; whether drawn_ is known to be 1 on those only (it
+    // is all 1 in a new image).
+    std::vector<int> listed_before;
+    bool known = false;
 };
 FrameBuffer::FrameBuffer() = default;
 FrameBuffer::~FrameBuffer() = default;
@@ -2019,6 +2023,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         fb.drawn_.size() != static_cast<size_t>(tw) * th) {
         img = Image(st.width, st.height, Image::kUninitialised);
         fb.drawn_.assign(static_cast<size_t>(tw) * th, 1);  // unknown contents
+        if (fb.scratch_) fb.scratch_->known = false;
     }
     int threads = thread_count(st.threads);
     std::vector<std::unique_ptr<Tracer>>& kept = fb.scratch_->tracers;
@@ -2078,8 +2083,11 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     if (tile_volumes.size() != static_cast<size_t>(tw) * th) {
         tile_volumes.assign(static_cast<size_t>(tw) * th, {});
         sc.listed.clear();
+        sc.known = false;
     }
-    for (int t : sc.listed) tile_volumes[static_cast<size_t>(t)].clear();
+    std::vector<int>& before = sc.listed_before;  // the tiles drawn in the frame before
+    before.swap(sc.listed);
+    for (int t : before) tile_volumes[static_cast<size_t>(t)].clear();
     sc.listed.clear();
     for (int i = 0; i < static_cast<int>(rects.size()); ++i) {
         const PixelRect& q = rects[static_cast<size_t>(i)];
@@ -2094,15 +2102,35 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     // Per tile: 1 = traced, 2 = to clear (drawn before, no volume now), 0 = nothing to do.
     // The threads share out only the tiles with work (a small scene has a few dozen of the
     // 1024 of a 512 x 512 frame).
+    // Once the image's tiles are known (after a first frame into it), only the tiles drawn
+    // before and those listed now can have work: a pass over all 1024 tiles' lists took 2 us.
     std::vector<uint8_t>& work = sc.work;
-    work.assign(tile_volumes.size(), 0);
     std::vector<int>& todo = sc.todo;
-    todo.clear();
-    for (size_t t = 0; t < work.size(); ++t) {
-        const bool drawn = !tile_volumes[t].empty();
-        work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;
-        fb.drawn_[t] = drawn;
-        if (work[t]) todo.push_back(static_cast<int>(t));
+    if (!sc.known || work.size() != tile_volumes.size()) {
+        work.assign(tile_volumes.size(), 0);
+        todo.clear();
+        for (size_t t = 0; t < work.size(); ++t) {
+            const bool drawn = !tile_volumes[t].empty();
+            work[t] = drawn ? 1 : fb.drawn_[t] ? 2 : 0;
+            fb.drawn_[t] = drawn;
+            if (work[t]) todo.push_back(static_cast<int>(t));
+        }
+        sc.known = true;
+    } else {
+        for (int t : todo) work[static_cast<size_t>(t)] = 0;
+        todo.clear();
+        for (int t : before)
+            if (tile_volumes[static_cast<size_t>(t)].empty()) {
+                work[static_cast<size_t>(t)] = 2;
+                fb.drawn_[static_cast<size_t>(t)] = 0;
+                todo.push_back(t);
+            }
+        for (int t : sc.listed) {
+            work[static_cast<size_t>(t)] = 1;
+            fb.drawn_[static_cast<size_t>(t)] = 1;
+            todo.push_back(t);
+        }
+        std::sort(todo.begin(), todo.end());  // (in rows: the threads take runs of them)
     }
     if (!todo.empty()) {
         parallel_rows(
