@@ -53,13 +53,18 @@ struct SimdGrid {
 };
 SimdGrid simd_grid(const int dims[3], int64_t sy, int64_t sz);
 
+// The camera's rays in a volume's index space: origin = o0 + nx oR + ny oU, direction before
+// normalisation = dF + nx dR + ny dU (nx, ny the pixel's normalised coordinates). Each thread
+// computes its own from the frame's camera (the volumes' set-ups stay as the frame before
+// left them, read by every thread).
+struct VolumeRays {
+    Vec3 o0, oR, oU, dF, dR, dU;
+};
+
 struct VolumeSetup {
     Mat4 world_to_index;
     double lo[3], hi[3];    // the index box the ray is clipped to
     float flo[3], fhi[3];
-    // Ray bases in this volume's index space: origin = o0 + nx oR + ny oU, direction before
-    // normalisation = dF + nx dR + ny dU (nx, ny the pixel's normalised coordinates).
-    Vec3 o0, oR, oU, dF, dR, dU;
     // Voxels (shared grid).
     const uint8_t* voxels = nullptr;
     ScalarType type = ScalarType::Int16;
@@ -304,7 +309,7 @@ struct BoxRays {
     double p0[3][kMaxPacket];                   // index position of sample kb
     double len_b[kMaxPacket], len_e[kMaxPacket];  // partial segment lengths of kb and ke
 };
-void box_rays_simd(const VolumeSetup& v, const RayBlock& b, BoxRays& out);
+void box_rays_simd(const VolumeSetup& v, const VolumeRays& r, const RayBlock& b, BoxRays& out);
 
 // Rays per packet on this machine's vector path (its float lanes, at most kMaxPacket).
 int packet_lanes();

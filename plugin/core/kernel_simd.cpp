@@ -1288,17 +1288,17 @@ void TraceQueue(RayQueue& q) {
 // The slab test of slab_interval (raycaster.cpp) for a vector of rays in double: the same
 // operations in the same order, so a ray gets the samples the per-ray path gives it (up to
 // the rounding of fused multiply-adds).
-HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const RayBlock& b, BoxRays& out) {
+HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const VolumeRays& r, const RayBlock& b, BoxRays& out) {
     const hn::ScalableTag<double> dd;
     using VD = hn::Vec<decltype(dd)>;
     const int N = static_cast<int>(hn::Lanes(dd));
     const VD zero = hn::Zero(dd), one = hn::Set(dd, 1.0), half = hn::Set(dd, 0.5), ds = hn::Set(dd, b.ds);
-    const double* o0 = &v.o0.x;
-    const double* oR = &v.oR.x;
-    const double* oU = &v.oU.x;
-    const double* dF = &v.dF.x;
-    const double* dR = &v.dR.x;
-    const double* dU = &v.dU.x;
+    const double* o0 = &r.o0.x;
+    const double* oR = &r.oR.x;
+    const double* oU = &r.oU.x;
+    const double* dF = &r.dF.x;
+    const double* dR = &r.dR.x;
+    const double* dU = &r.dU.x;
     for (int i = 0; i < b.n; i += N) {
         const VD nx = hn::LoadU(dd, b.nx + i), ny = hn::LoadU(dd, b.ny + i);
         VD o[3], d[3];
@@ -1474,7 +1474,9 @@ HWY_EXPORT(TraceQueue);
 HWY_EXPORT(PacketLanes);
 HWY_EXPORT(BoxRaysImpl);
 
-void box_rays_simd(const VolumeSetup& v, const RayBlock& b, BoxRays& out) { HWY_DYNAMIC_DISPATCH(BoxRaysImpl)(v, b, out); }
+void box_rays_simd(const VolumeSetup& v, const VolumeRays& r, const RayBlock& b, BoxRays& out) {
+    HWY_DYNAMIC_DISPATCH(BoxRaysImpl)(v, r, b, out);
+}
 
 void trace_packet_simd(Packet& p) { HWY_DYNAMIC_DISPATCH(TracePacket)(p); }
 void trace_queue_simd(RayQueue& q) { HWY_DYNAMIC_DISPATCH(TraceQueue)(q); }

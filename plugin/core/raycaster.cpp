@@ -828,9 +828,8 @@ VolumeSetup volume_setup(const RenderVolume& v, const RenderSettings& st) {
     return s;
 }
 
-// The camera's rays in the volume's index space (VolumeSetup::o0 .. dU).
-void aim(VolumeSetup& s, const Frame& fr) {
-    const Mat4& W = s.world_to_index;
+// The camera's rays in the index space of a volume (world_to_index W).
+void aim(kernel::VolumeRays& s, const Mat4& W, const Frame& fr) {
     if (fr.parallel) {
         s.o0 = W.point(fr.pos);
         s.oR = W.vector(fr.right);
@@ -898,12 +897,12 @@ struct KeptSetup {
     }
 };
 
-// The frame's volumes (those with a crop box), set up and aimed into `out`. With `kept` (a
-// viewer's FrameBuffer), out holds the frame before's set-ups: those of volumes that did not
-// change are only aimed, in place. (Written anew, the set-ups' cache lines, which the other
+// The frame's volumes (those with a crop box), set up into `out`. With `kept` (a viewer's
+// FrameBuffer), out holds the frame before's set-ups: those of volumes that did not change
+// stay as they are. (Written anew, even in place, the set-ups' cache lines, which the other
 // threads read in the frame before, were taken back from their cores one by one: two to three
-// microseconds of a small frame.)
-void setup_volumes(const std::vector<RenderVolume>& volumes, const RenderSettings& st, const Frame& fr,
+// microseconds of a small frame. The camera's part, VolumeRays, is each thread's.)
+void setup_volumes(const std::vector<RenderVolume>& volumes, const RenderSettings& st,
                    std::vector<VolumeSetup>& out, std::vector<KeptSetup>* kept) {
     size_t n = 0;
     for (const RenderVolume& v : volumes) {
@@ -922,8 +921,7 @@ void setup_volumes(const std::vector<RenderVolume>& volumes, const RenderSetting
             out[j] = volume_setup(v, st);
             if (kept) (*kept)[j].keep(v, st);
         }
-        out[j].tf = &v.tf;
-        aim(out[j], fr);
+        if (out[j].tf != &v.tf) out[j].tf = &v.tf;
         ++j;
     }
 }
@@ -968,10 +966,22 @@ struct alignas(128) Tracer {
 
     double tau_stop = INFINITY;  // -ln(1 - termination): a ray stops at this optical depth
 
-    // Starts a frame: its volumes and settings, statistics from zero; the buffers are kept.
-    void begin_frame(const std::vector<VolumeSetup>& v, const RenderSettings& s) {
+    // The camera's rays in each volume (begin_frame).
+    LineVector<kernel::VolumeRays> rays;
+
+    // Starts a frame: its volumes, settings and camera, statistics from zero; the buffers are
+    // kept. Called on the tracer's own thread (its lines stay in its core's cache).
+    void begin_frame(const std::vector<VolumeSetup>& v, const RenderSettings& s, const Frame& fr) {
         vs_ = &v;
         st_ = &s;
+        rays.resize(v.size());
+        for (size_t i = 0; i < v.size(); ++i) aim(rays[i], v[i].world_to_index, fr);
+        // The camera's rays, for both paths (worldlen, box_rays_simd).
+        block.rr = dot(fr.right, fr.right);
+        block.uu = dot(fr.up, fr.up);
+        block.perspective = !fr.parallel;
+        block.ds = s.sample_distance;
+        block.n_max = std::max(1, kernel::packet_lanes());
         if (slots.r.size() != static_cast<size_t>(s.subspace_length + Slots::kPad)) slots = Slots(s.subspace_length);
         stats = RenderStats{};
         tau_stop = s.termination >= 1.0 ? INFINITY : -std::log1p(-s.termination);
@@ -997,10 +1007,11 @@ struct alignas(128) Tracer {
         act.clear();
         for (int ci : cand) {
             const VolumeSetup& v = (*vs_)[static_cast<size_t>(ci)];
+            const kernel::VolumeRays& r = rays[static_cast<size_t>(ci)];
             // The ray in this volume's index space from the precomputed bases (the same ray
             // RayGenerator gives, without a matrix product per pixel).
-            Vec3 o = v.o0 + v.oR * nx + v.oU * ny;
-            Vec3 d = v.dF + v.dR * nx + v.dU * ny;
+            Vec3 o = r.o0 + r.oR * nx + r.oU * ny;
+            Vec3 d = r.dF + r.dR * nx + r.dU * ny;
             if (block.perspective) d = d / worldlen(nx, ny);  // unit length in world space
             RayInterval iv = slab_interval(o, d, v.lo, v.hi, ds, 0.0, t_max);
             if (iv.empty()) continue;
@@ -1590,7 +1601,8 @@ struct alignas(128) Tracer {
     void trace_block(const std::vector<int>& cand) {
         if (block.n == 0) return;
         if (boxes.size() < cand.size()) boxes.resize(cand.size());
-        for (size_t c = 0; c < cand.size(); ++c) kernel::box_rays_simd((*vs_)[static_cast<size_t>(cand[c])], block, boxes[c]);
+        for (size_t c = 0; c < cand.size(); ++c)
+            kernel::box_rays_simd((*vs_)[static_cast<size_t>(cand[c])], rays[static_cast<size_t>(cand[c])], block, boxes[c]);
         for (int l = 0; l < block.n; ++l) {
             if (packet.lanes == block.n_max) finish_packet();
             if (simple_lane(cand, l)) continue;
@@ -1905,7 +1917,8 @@ template <typename RowFn>
 // same part of the picture frame after frame, and finds that part's voxels in its own core's
 // cache (a shared counter handed the items out by arrival, and at three cubes 8 apart the
 // frames right after other work took up to 10 frames to reach their steady time).
-void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress) {
+void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& progress,
+                   const std::function<void(int)>& start = {}) {
     std::atomic<int> done{0};
     threads = std::max(1, threads);
     std::vector<ItemRange> ranges(static_cast<size_t>(threads));
@@ -1915,6 +1928,7 @@ void parallel_rows(int height, int threads, RowFn&& fn, const RenderProgress& pr
                             static_cast<uint32_t>(int64_t{height} * (i + 1) / threads)),
             std::memory_order_relaxed);
     auto worker = [&](int id) {
+        if (start) start(id);
         for (;;) {
             int y = ranges[static_cast<size_t>(id)].take(true);
             while (y < 0) {
@@ -2013,7 +2027,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     Frame fr = camera_frame(camera, st.width, st.height);
     if (!fb.scratch_) fb.scratch_ = std::make_unique<FrameBuffer::Scratch>();
     std::vector<VolumeSetup>& vs = fb.scratch_->setups;
-    setup_volumes(volumes, st, fr, vs, &fb.scratch_->kept);
+    setup_volumes(volumes, st, vs, &fb.scratch_->kept);
     constexpr int kTile = 16;
     const int tw = (st.width + kTile - 1) / kTile, th = (st.height + kTile - 1) / kTile;
     // Every pixel ends up written: the tiles a volume touches pixel by pixel below (zero where
@@ -2028,18 +2042,8 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
     int threads = thread_count(st.threads);
     std::vector<std::unique_ptr<Tracer>>& kept = fb.scratch_->tracers;
     while (static_cast<int>(kept.size()) < threads) kept.push_back(std::make_unique<Tracer>());
-    std::vector<Tracer*> tracers;
-    for (int i = 0; i < threads; ++i) {
-        tracers.push_back(kept[static_cast<size_t>(i)].get());
-        tracers.back()->begin_frame(vs, st);
-        // The camera's rays, for both paths (worldlen, box_rays_simd).
-        kernel::RayBlock& b = tracers.back()->block;
-        b.rr = dot(fr.right, fr.right);
-        b.uu = dot(fr.up, fr.up);
-        b.perspective = !fr.parallel;
-        b.ds = st.sample_distance;
-        b.n_max = std::max(1, kernel::packet_lanes());
-    }
+    std::vector<Tracer*> tracers;  // (each begins the frame on its thread, below)
+    for (int i = 0; i < threads; ++i) tracers.push_back(kept[static_cast<size_t>(i)].get());
     // Tiles of 16 x 16 pixels, each with the volumes whose projected rectangle touches it:
     // a ray tests only those (cost follows the volumes on screen, not all of them), and a
     // tile no volume touches costs nothing.
@@ -2216,12 +2220,14 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                 }
                 tr.stats.pixels_traced += n;
             },
-            progress);
+            progress, [&](int id) { tracers[static_cast<size_t>(id)]->begin_frame(vs, st, fr); });
     }
     if (stats) {
         *stats = RenderStats{};
-        for (const Tracer* tp : tracers) {
-            const Tracer& t = *tp;
+        // (The tracers that began this frame: one per thread that ran.)
+        const int ran = todo.empty() ? 0 : std::min(threads, static_cast<int>(todo.size()));
+        for (int i = 0; i < ran; ++i) {
+            const Tracer& t = *tracers[static_cast<size_t>(i)];
             stats->rays += t.stats.rays;
             stats->samples += t.stats.samples;
             stats->samples_needed += t.stats.samples_needed;

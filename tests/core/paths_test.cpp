@@ -358,6 +358,7 @@ TEST(Paths, PacketsHonourTheDepthLimit) {
 // that miss, and depth limits in front of, inside and behind the box.
 TEST(Paths, BoxRaysMatchThePerRaySlabTest) {
     kernel::VolumeSetup v;
+    kernel::VolumeRays r;
     const double lo[3] = {-0.5, -0.5, -0.5}, hi[3] = {39.5, 19.5, 9.5};
     for (int a = 0; a < 3; ++a) v.lo[a] = lo[a], v.hi[a] = hi[a];
     auto segment = [](int64_t k, double ds, double t0, double t1) {
@@ -370,12 +371,12 @@ TEST(Paths, BoxRaysMatchThePerRaySlabTest) {
         if (camera == 0) {  // perspective: one origin, directions over the block
             b.perspective = true;
             b.rr = 0.3, b.uu = 0.2;
-            v.o0 = {-30, 5, 3}, v.oR = {0, 0, 0}, v.oU = {0, 0, 0};
-            v.dF = {0.9, 0.1, 0.05}, v.dR = {0.1, 0.5, 0.0}, v.dU = {0.0, 0.1, 0.4};
+            r.o0 = {-30, 5, 3}, r.oR = {0, 0, 0}, r.oU = {0, 0, 0};
+            r.dF = {0.9, 0.1, 0.05}, r.dR = {0.1, 0.5, 0.0}, r.dU = {0.0, 0.1, 0.4};
         } else {  // parallel along x exactly: d_y = d_z = 0, origins across the faces
             b.perspective = false;
-            v.o0 = {-30, 9.5, 4.5}, v.oR = {0, 10.0, 0}, v.oU = {0, 0, 5.0};
-            v.dF = {1, 0, 0}, v.dR = {0, 0, 0}, v.dU = {0, 0, 0};
+            r.o0 = {-30, 9.5, 4.5}, r.oR = {0, 10.0, 0}, r.oU = {0, 0, 5.0};
+            r.dF = {1, 0, 0}, r.dR = {0, 0, 0}, r.dU = {0, 0, 0};
         }
         b.n = kernel::kMaxPacket;
         for (int l = 0; l < b.n; ++l) {
@@ -387,10 +388,10 @@ TEST(Paths, BoxRaysMatchThePerRaySlabTest) {
             b.t_max[l] = l % 5 == 0 ? 35.0 : l % 7 == 0 ? 10.0 : INFINITY;
         }
         kernel::BoxRays out;
-        kernel::box_rays_simd(v, b, out);
+        kernel::box_rays_simd(v, r, b, out);
         for (int l = 0; l < b.n; ++l) {
-            Vec3 o = v.o0 + v.oR * b.nx[l] + v.oU * b.ny[l];
-            Vec3 d = v.dF + v.dR * b.nx[l] + v.dU * b.ny[l];
+            Vec3 o = r.o0 + r.oR * b.nx[l] + r.oU * b.ny[l];
+            Vec3 d = r.dF + r.dR * b.nx[l] + r.dU * b.ny[l];
             if (b.perspective) d = d / std::sqrt(1.0 + b.nx[l] * b.nx[l] * b.rr + b.ny[l] * b.ny[l] * b.uu);
             RayInterval iv = intersect_index_space(o, d, lo, hi, b.ds, 0.0, b.t_max[l]);
             SCOPED_TRACE("camera " + std::to_string(camera) + " lane " + std::to_string(l));
