@@ -857,6 +857,17 @@ struct LaneRay {
     VI kb, ke;
     VF p[3], s[3];
     VF lb, le;
+    // From lane arrays of kMaxPacket lanes a row: int32 first and last sample (n, n + M),
+    // floats p x y z, s x y z, lb, le (f .. f + 7 M).
+    static HWY_INLINE LaneRay load(const int32_t* n, const float* f) {
+        const DF df;
+        const DI di;
+        constexpr int M = kMaxPacket;
+        return {hn::LoadU(di, n), hn::LoadU(di, n + M),
+                {hn::LoadU(df, f), hn::LoadU(df, f + M), hn::LoadU(df, f + 2 * M)},
+                {hn::LoadU(df, f + 3 * M), hn::LoadU(df, f + 4 * M), hn::LoadU(df, f + 5 * M)},
+                hn::LoadU(df, f + 6 * M), hn::LoadU(df, f + 7 * M)};
+    }
 };
 
 // Sample vk of each lane of `lanes` on its ray in volume v, classified: premultiplied colour
@@ -887,14 +898,55 @@ HWY_INLINE bool lane_sample(const VolumeSetup& v, const LaneRay& ray, VI vk, hn:
     return true;
 }
 
+// The lanes' front-to-back sums: the colour in two levels (16 steps into p*, then into a*, so
+// that the rounding of 1e5 faint steps stays that of 1e5 / 16 sums, as on the per-ray path)
+// and the optical depth in front of each lane, summed in float with Kahan's compensation
+// (depth = ts - tc), so long rays of faint samples stay accurate without double lanes.
+struct LaneSums {
+    VF ar, ag, ab, pr, pg, pb, ts, tc;
+    LaneSums() {
+        const DF df;
+        ar = ag = ab = pr = pg = pb = ts = tc = hn::Zero(df);
+    }
+    // Step `step` (from 1) of every lane: premultiplied colour q*, optical depth qt (0 on lanes
+    // without a sample).
+    HWY_INLINE void add(int step, VF qr, VF qg, VF qb, VF qt) {
+        const DF df;
+        const VF T = exp_neg(ts);  // the sample's colour attenuated by the depth in front of it
+        pr = hn::MulAdd(T, qr, pr);
+        pg = hn::MulAdd(T, qg, pg);
+        pb = hn::MulAdd(T, qb, pb);
+        if ((step & 15) == 0) {
+            ar = hn::Add(ar, pr), ag = hn::Add(ag, pg), ab = hn::Add(ab, pb);
+            pr = pg = pb = hn::Zero(df);
+        }
+        const VF y = hn::Sub(qt, tc);
+        const VF t = hn::Add(ts, y);
+        tc = hn::Sub(hn::Sub(t, ts), y);
+        ts = t;
+    }
+    VF r() const { return hn::Add(ar, pr); }
+    VF g() const { return hn::Add(ag, pg); }
+    VF b() const { return hn::Add(ab, pb); }
+    VF opacity() const {
+        const DF df;
+        return hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(ts, tc))));
+    }
+    // Lanes m start from nothing.
+    HWY_INLINE void clear(hn::Mask<DF> m) {
+        ar = hn::IfThenZeroElse(m, ar), ag = hn::IfThenZeroElse(m, ag), ab = hn::IfThenZeroElse(m, ab);
+        pr = hn::IfThenZeroElse(m, pr), pg = hn::IfThenZeroElse(m, pg), pb = hn::IfThenZeroElse(m, pb);
+        ts = hn::IfThenZeroElse(m, ts), tc = hn::IfThenZeroElse(m, tc);
+    }
+};
+
 // The packet path (kernel.h): one ray per lane, one sample per live lane and step. The lane
 // arrays hold each lane's sample index, its current stretch (end and set of volumes) and, per
 // volume of the packet, the lane's ray in that volume (position of its first sample, step,
-// first and last sample, their partial lengths). The optical depth in front of each lane is
-// summed in float with Kahan compensation, so long rays of faint samples stay accurate
-// without double lanes.
+// first and last sample, their partial lengths); the lanes' sums are LaneSums.
 // kOne: the packet has one volume (most packets), so every live lane is on it and no lane
-// has co-located samples: the step needs no per-volume masks, counts or slots.
+// has co-located samples: the step needs no per-volume masks, counts or slots. kFlat: every
+// lane has one stretch, so a lane ends in the vectors, without a branch.
 template <ScalarType kType, bool kMask, bool kOne, bool kFlat>
 HWY_NOINLINE void packet_impl(Packet& p) {
     const DF df;
@@ -939,10 +991,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     const VI ione = hn::Set(di, 1);
     const VF stop = hn::Set(df, p.tau_stop < 3e38 ? static_cast<float>(p.tau_stop) : INFINITY);
     const OverlapMode mode = p.mode;
-    // Colour in two levels: 16 steps into (pr_, pg_, pb_), then into (ar, ag, ab), so that the
-    // rounding of 1e5 faint steps stays that of 1e5 / 16 sums (as on the per-ray path).
-    VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
-    VF part_r = zero, part_g = zero, part_b = zero;
+    LaneSums sums;
     // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
     VI vmore = hn::Load(di, more);
@@ -985,10 +1034,7 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             VF pr, pg, pb, alpha, tau;
             vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, lanes)));
             slots += static_cast<uint64_t>(N);
-            const LaneRay ray{hn::LoadU(di, n), hn::LoadU(di, n + M),
-                              {hn::LoadU(df, f), hn::LoadU(df, f + M), hn::LoadU(df, f + 2 * M)},
-                              {hn::LoadU(df, f + 3 * M), hn::LoadU(df, f + 4 * M), hn::LoadU(df, f + 5 * M)},
-                              hn::LoadU(df, f + 6 * M), hn::LoadU(df, f + 7 * M)};
+            const LaneRay ray = LaneRay::load(n, f);
             if (!lane_sample<kType, kMask>(v, ray, vk, lanes, multi, pr, pg, pb, alpha, tau)) continue;
             if constexpr (kOne) {  // the classifiers give 0 on lanes without a sample
                 qr = pr, qg = pg, qb = pb, qt = tau;
@@ -1013,20 +1059,9 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             qt = hn::IfThenElse(several, tau, qt);
             p.overlap_steps += hn::CountTrue(df, several);
         }
-        // Front to back: the sample's colour attenuated by the depth in front of it.
-        const VF T = exp_neg(ts);
-        part_r = hn::MulAdd(T, qr, part_r);
-        part_g = hn::MulAdd(T, qg, part_g);
-        part_b = hn::MulAdd(T, qb, part_b);
-        if ((step & 15) == 0) {
-            ar = hn::Add(ar, part_r), ag = hn::Add(ag, part_g), ab = hn::Add(ab, part_b);
-            part_r = part_g = part_b = zero;
-            if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
-        }
-        const VF y = hn::Sub(qt, tc);
-        const VF t = hn::Add(ts, y);
-        tc = hn::Sub(hn::Sub(t, ts), y);
-        ts = t;
+        sums.add(step, qr, qg, qb, qt);
+        if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
+        const VF ts = sums.ts;
         if constexpr (kFlat) {
             const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
             kstop = hn::IfThenElse(term, vk, kstop);
@@ -1077,12 +1112,12 @@ HWY_NOINLINE void packet_impl(Packet& p) {
             }
     }
     HWY_ALIGN float r[M] = {}, g[M] = {}, b[M] = {}, sum[M] = {}, comp[M] = {};
-    hn::StoreU(hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(ts, tc)))), df, p.opacity);
-    hn::Store(hn::Add(ar, part_r), df, r);
-    hn::Store(hn::Add(ag, part_g), df, g);
-    hn::Store(hn::Add(ab, part_b), df, b);
-    hn::Store(ts, df, sum);
-    hn::Store(tc, df, comp);
+    hn::StoreU(sums.opacity(), df, p.opacity);
+    hn::Store(sums.r(), df, r);
+    hn::Store(sums.g(), df, g);
+    hn::Store(sums.b(), df, b);
+    hn::Store(sums.ts, df, sum);
+    hn::Store(sums.tc, df, comp);
     for (int l = 0; l < p.lanes; ++l) {
         p.acc[l].r = r[l];
         p.acc[l].g = g[l];
@@ -1169,8 +1204,7 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
     HWY_ALIGN float lf[8 * M] = {};
     HWY_ALIGN int32_t li[2 * M] = {};
     for (int l = 0; l < M; ++l) li[M + l] = -1;
-    VF ar = zero, ag = zero, ab = zero, ts = zero, tc = zero;
-    VF part_r = zero, part_g = zero, part_b = zero;
+    LaneSums sums;
     VI kstop = izero, vterm = izero, vtaken = izero;
     uint64_t slots = 0, refills = 0;
     int next = 0, done = 0;
@@ -1187,11 +1221,11 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
             if (!hn::AllFalse(di, out)) {
                 const auto outf = hn::RebindMask(df, out);
                 hn::StoreU(hn::Compress(vray, out), di, q.ray + done);
-                hn::StoreU(hn::Compress(hn::Add(ar, part_r), outf), df, q.r + done);
-                hn::StoreU(hn::Compress(hn::Add(ag, part_g), outf), df, q.g + done);
-                hn::StoreU(hn::Compress(hn::Add(ab, part_b), outf), df, q.b + done);
-                hn::StoreU(hn::Compress(ts, outf), df, q.sum + done);
-                hn::StoreU(hn::Compress(tc, outf), df, q.comp + done);
+                hn::StoreU(hn::Compress(sums.r(), outf), df, q.r + done);
+                hn::StoreU(hn::Compress(sums.g(), outf), df, q.g + done);
+                hn::StoreU(hn::Compress(sums.b(), outf), df, q.b + done);
+                hn::StoreU(hn::Compress(sums.ts, outf), df, q.sum + done);
+                hn::StoreU(hn::Compress(sums.tc, outf), df, q.comp + done);
                 hn::StoreU(hn::Compress(kstop, out), di, q.k_stop + done);
                 hn::StoreU(hn::Compress(vterm, out), di, q.terminated + done);
                 done += static_cast<int>(hn::CountTrue(di, out));
@@ -1222,35 +1256,18 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
             vlive = hn::IfThenElse(take, none, vlive);
             next += static_cast<int>(hn::CountTrue(di, take));
             const auto idlef = hn::RebindMask(df, idle);
-            ar = hn::IfThenZeroElse(idlef, ar), ag = hn::IfThenZeroElse(idlef, ag), ab = hn::IfThenZeroElse(idlef, ab);
-            part_r = hn::IfThenZeroElse(idlef, part_r), part_g = hn::IfThenZeroElse(idlef, part_g);
-            part_b = hn::IfThenZeroElse(idlef, part_b);
-            ts = hn::IfThenZeroElse(idlef, ts), tc = hn::IfThenZeroElse(idlef, tc);
+            sums.clear(idlef);
             kstop = hn::IfThenZeroElse(idle, kstop), vterm = hn::IfThenZeroElse(idle, vterm);
         }
         const auto alive = hn::RebindMask(df, hn::Ne(vlive, izero));
         VF qr, qg, qb, alpha, qt;
         vtaken = hn::Sub(vtaken, hn::VecFromMask(di, hn::RebindMask(di, alive)));
         slots += static_cast<uint64_t>(N);
-        const LaneRay ray{hn::Load(di, li), hn::Load(di, li + M),
-                          {hn::Load(df, lf), hn::Load(df, lf + M), hn::Load(df, lf + 2 * M)},
-                          {hn::Load(df, lf + 3 * M), hn::Load(df, lf + 4 * M), hn::Load(df, lf + 5 * M)},
-                          hn::Load(df, lf + 6 * M), hn::Load(df, lf + 7 * M)};
+        const LaneRay ray = LaneRay::load(li, lf);
         if (!lane_sample<kType, kMask>(v, ray, vk, alive, false, qr, qg, qb, alpha, qt)) qr = qg = qb = qt = zero;
-        // Front to back: the sample's colour attenuated by the depth in front of it.
-        const VF T = exp_neg(ts);
-        part_r = hn::MulAdd(T, qr, part_r);
-        part_g = hn::MulAdd(T, qg, part_g);
-        part_b = hn::MulAdd(T, qb, part_b);
-        if ((step & 15) == 0) {
-            ar = hn::Add(ar, part_r), ag = hn::Add(ag, part_g), ab = hn::Add(ab, part_b);
-            part_r = part_g = part_b = zero;
-            if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
-        }
-        const VF y = hn::Sub(qt, tc);
-        const VF t = hn::Add(ts, y);
-        tc = hn::Sub(hn::Sub(t, ts), y);
-        ts = t;
+        sums.add(step, qr, qg, qb, qt);
+        if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
+        const VF ts = sums.ts;
         // Terminated, or past the last sample: done (no branch: lanes end at most steps).
         const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
         kstop = hn::IfThenElse(term, vk, kstop);

@@ -20,6 +20,14 @@ Scene phantom_scene(int px) {
     return build_scene(d);
 }
 
+// The bench's view of its cubes (turned 30 degrees, raised 20), square.
+Camera bench_view(const std::vector<RenderVolume>& volumes) {
+    CameraDesc cd;
+    cd.azimuth = 30;
+    cd.elevation = 20;
+    return scene_camera(cd, volumes, 1.0);
+}
+
 struct Restore {
     ~Restore() {
         kernel::set_simd_enabled(true);
@@ -301,10 +309,7 @@ TEST(Paths, QueuedRaysKeepTheLanesBusy) {
     d.count = 3;
     d.gap = 8;
     CubesScene cs = make_cubes(d);
-    CameraDesc cd;
-    cd.azimuth = 30;
-    cd.elevation = 20;
-    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    const Camera cam = bench_view(cs.volumes);
     RenderSettings st;
     st.width = st.height = 512;
     st.sample_array = true;
@@ -534,10 +539,7 @@ TEST(Paths, FrameBufferKeepsNothingOfTheLastFramesSettings) {
                           {2, 100, 3, 1.0, OverlapMode::Weighted, false},
                           {3, 12, 2, 0.9, OverlapMode::Extinction, true},
                           {3, 40, 2, 0.99, OverlapMode::Extinction, false}};
-    CameraDesc cd;
-    cd.azimuth = 30;
-    cd.elevation = 20;
-    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    const Camera cam = bench_view(cs.volumes);
     for (const Step& s : steps) {
         RenderSettings st;
         st.width = st.height = 80;
@@ -573,10 +575,7 @@ TEST(Paths, FrameBufferFollowsEditsOfTheVolumes) {
     d.size = 32;
     d.gap = -0.2;
     CubesScene cs = make_cubes(d);
-    CameraDesc cd;
-    cd.azimuth = 30;
-    cd.elevation = 20;
-    const Camera cam = scene_camera(cd, cs.volumes, 1.0);
+    const Camera cam = bench_view(cs.volumes);
     RenderSettings st;
     st.width = st.height = 64;
     std::vector<RenderVolume> vols = cs.volumes;
