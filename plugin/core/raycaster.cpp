@@ -86,6 +86,21 @@ std::string RenderStats::str() const {
     return out;
 }
 
+std::string RenderStats::paths() const {
+    const uint64_t per_ray = rays - std::min(rays, packet_rays);
+    char buf[512];
+    std::snprintf(buf, sizeof buf,
+                  "%llu rays: %llu in packets (%llu of them queued; %llu lane steps combined samples of several "
+                  "volumes), %llu ray by ray (%llu subspaces with one volume composited directly, %llu through the "
+                  "sample array, %llu skipped); %llu empty samples jumped",
+                  static_cast<unsigned long long>(rays), static_cast<unsigned long long>(packet_rays),
+                  static_cast<unsigned long long>(queue_rays), static_cast<unsigned long long>(packet_overlap_steps),
+                  static_cast<unsigned long long>(per_ray), static_cast<unsigned long long>(single_volume_subspaces),
+                  static_cast<unsigned long long>(subspaces - std::min(subspaces, single_volume_subspaces)),
+                  static_cast<unsigned long long>(subspaces_skipped), static_cast<unsigned long long>(samples_jumped));
+    return buf;
+}
+
 namespace {
 // The slab test of intersect_index_space, inline for the per-pixel loop.
 inline RayInterval slab_interval(const Vec3& o, const Vec3& d, const double lo[3], const double hi[3],

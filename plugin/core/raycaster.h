@@ -94,6 +94,10 @@ struct RenderStats {
     std::string simd;               // instruction set of the vector path, or "scalar"
     double seconds = 0;
     std::string str() const;
+    // Which paths the rays took: packets (queued or not, lane steps that combined co-located
+    // samples) or ray by ray (subspaces composited directly with one volume, or through the
+    // sample array, or skipped), and the empty samples jumped.
+    std::string paths() const;
 };
 
 using RenderProgress = std::function<void(double fraction)>;

@@ -41,6 +41,36 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
             // The floor from the long-ray throughput measured next to this row's frames.
             EXPECT_TRUE(std::isfinite(row.floor_ms));
             EXPECT_GT(row.floor_ms, 0);
+            // Which path ran how often: the cubes' rays in packets, queued where they meet one
+            // cube; lanes combine samples of several cubes only where cubes overlap (here the
+            // opaque ramp stops most rays before they reach the overlap); the K sweep's rays go
+            // ray by ray, the touching cubes' subspaces composited directly.
+            EXPECT_GT(row.rays, 0);
+            EXPECT_FALSE(row.paths.empty());
+            if (row.experiment == "distance") {
+                EXPECT_EQ(row.packet_rays, row.rays);
+                EXPECT_GT(row.queue_rays, 0);
+                EXPECT_LE(row.queue_rays, row.packet_rays);
+                if (row.gap >= 0) {
+                    EXPECT_EQ(row.overlap_steps, 0);
+                }
+                EXPECT_EQ(row.direct_subspaces + row.array_subspaces, 0);
+            } else {
+                EXPECT_EQ(row.packet_rays, 0);
+                EXPECT_GT(row.direct_subspaces, 0);
+                EXPECT_EQ(row.array_subspaces, 0);
+            }
+        } else {
+            EXPECT_EQ(row.rays, -1);
+            EXPECT_TRUE(row.paths.empty());
+        }
+        if (row.backend == "mvr-gl") {
+            EXPECT_GE(row.gl_subset_fraction, 0.0);
+            EXPECT_LE(row.gl_subset_fraction, 1.0);
+            // Cubes apart: every drawn pixel sees one cube alone and runs its one-volume program.
+            if (row.gap >= 2) {
+                EXPECT_GT(row.gl_subset_fraction, 0.5);
+            }
         }
         if (row.backend == "vtk-multivolume") {
             EXPECT_LT(row.error.rmse, 0.05) << row.error.str();
@@ -64,6 +94,9 @@ TEST(Bench, ShortModeProducesEveryRowWithFiniteErrors) {
     EXPECT_FALSE(tu::read_text(dir + "/fps_vs_distance_2_cubes.png").empty());
     EXPECT_FALSE(tu::read_text(dir + "/fps_vs_k.png").empty());
     EXPECT_NE(r.table().find("cpu/multi"), std::string::npos);
+    EXPECT_NE(r.table().find("paths (frame 0):"), std::string::npos);
+    EXPECT_NE(r.table().find("in packets"), std::string::npos);
+    EXPECT_NE(csv.find(",queue_rays,"), std::string::npos);
 }
 
 TEST(Bench, TheTableSaysWhichTargetsAreMissedAndByHowMuch) {

@@ -121,6 +121,10 @@ TEST(Cli, PlanSaysWhatIsLeftOut) {
     EXPECT_NE(r.out.find("organs: invisible"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("crop ["), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("memory:"), std::string::npos) << r.out;
+    // Which path the rays take (one CPU frame): the bone's are in packets.
+    EXPECT_NE(r.out.find("paths (one CPU frame"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find(" 0 rays:"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find(": 0 in packets"), std::string::npos) << r.out;
 }
 
 TEST(Cli, InfoOnARealFileAndOnThePhantom) {

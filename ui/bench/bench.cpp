@@ -285,7 +285,15 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         };
         if (o.runs("mvr-cpu")) {
             BenchRow r = row("mvr-cpu");
-            r.error = image_error(opaque(render_cpu(cs.volumes, base, st)), ref);
+            RenderStats ps;
+            r.error = image_error(opaque(render_cpu(cs.volumes, base, st, &ps)), ref);
+            r.rays = static_cast<long long>(ps.rays);
+            r.packet_rays = static_cast<long long>(ps.packet_rays);
+            r.queue_rays = static_cast<long long>(ps.queue_rays);
+            r.overlap_steps = static_cast<long long>(ps.packet_overlap_steps);
+            r.direct_subspaces = static_cast<long long>(ps.single_volume_subspaces);
+            r.array_subspaces = static_cast<long long>(ps.subspaces - ps.single_volume_subspaces);
+            r.paths = ps.paths();
             cpu_row = rep.rows.size();
             rep.rows.push_back(r);
             cpu_frames((o.frames + 2) / 3);
@@ -304,6 +312,7 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             rig.ren->AddVolume(parts.multi);
             rig.frame(base);  // warm-up: program build, uploads
             r.error = image_error(rig.grab(), ref);
+            r.gl_subset_fraction = m->GetLastSubsetFraction();
             time_frames(rig, base, o.frames, r);
             rep.rows.push_back(r);
         }
@@ -444,6 +453,26 @@ std::string BenchReport::table() const {
                           r.backend.c_str(), r.fps, r.samples_per_pixel, r.error.rmse);
             out << buf;
         }
+    // Which path ran how often, frame 0 of each configuration.
+    out << "\npaths (frame 0):\n";
+    for (const auto& [key, m] : by) {
+        auto c = m.find("mvr-cpu"), g = m.find("mvr-gl");
+        if (c != m.end() && !c->second->paths.empty()) {
+            std::snprintf(buf, sizeof buf, "  %d cubes gap %5.2f  mvr-cpu: ", key.first, key.second);
+            out << buf << c->second->paths << "\n";
+        }
+        if (g != m.end() && g->second->gl_subset_fraction >= 0) {
+            std::snprintf(buf, sizeof buf,
+                          "  %d cubes gap %5.2f  mvr-gl: %.0f%% of the drawn pixels ran a program of fewer volumes than the scene's\n",
+                          key.first, key.second, 100 * g->second->gl_subset_fraction);
+            out << buf;
+        }
+    }
+    for (const auto& r : rows)
+        if (r.experiment == "k-sweep" && r.backend == "mvr-cpu" && !r.paths.empty()) {
+            std::snprintf(buf, sizeof buf, "  K sweep K %3d       mvr-cpu: ", r.k);
+            out << buf << r.paths << "\n";
+        }
     std::set<std::string> ran;
     for (const auto& r : rows) ran.insert(r.backend);
     std::string left_out;
@@ -459,13 +488,15 @@ std::string BenchReport::table() const {
 void write_bench_csv(const BenchReport& r, const std::string& path) {
     std::ofstream out(path);
     if (!out) fail(path + ": cannot write");
-    out << "experiment,count,gap,backend,k,width,height,frames,median_ms,fps,samples_per_pixel,floor_ms,overshoot,rmse,max_abs,psnr,correct\n";
+    out << "experiment,count,gap,backend,k,width,height,frames,median_ms,fps,samples_per_pixel,floor_ms,overshoot,rmse,max_abs,psnr,correct,"
+           "rays,packet_rays,queue_rays,overlap_steps,direct_subspaces,array_subspaces,gl_subset_fraction\n";
     for (const auto& x : r.rows) {
-        char buf[512];
-        std::snprintf(buf, sizeof buf, "%s,%d,%g,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.6g,%.6g,%.3f,%d\n",
+        char buf[768];
+        std::snprintf(buf, sizeof buf, "%s,%d,%g,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.6g,%.6g,%.3f,%d,%lld,%lld,%lld,%lld,%lld,%lld,%.4f\n",
                       x.experiment.c_str(), x.count, x.gap, x.backend.c_str(), x.k, x.width, x.height,
                       x.frames, x.median_ms, x.fps, x.samples_per_pixel, x.floor_ms, x.overshoot, x.error.rmse,
-                      x.error.max_abs, x.error.psnr, x.correct ? 1 : 0);
+                      x.error.max_abs, x.error.psnr, x.correct ? 1 : 0, x.rays, x.packet_rays, x.queue_rays,
+                      x.overlap_steps, x.direct_subspaces, x.array_subspaces, x.gl_subset_fraction);
         out << buf;
     }
 }

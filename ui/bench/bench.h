@@ -44,6 +44,16 @@ struct BenchRow {
     double overshoot = -1;          // mvr-cpu: samples taken / samples inside before termination
     ImageError error;               // frame 0 against the reference image
     bool correct = true;            // false: a known-wrong picture (separate volumes overlapping)
+    // Which paths frame 0 took (issue 5: the bench reports which path ran how often). mvr-cpu:
+    // rays, in packets (of them queued), ray by ray; lane steps that combined samples of
+    // several volumes; the per-ray path's subspaces composited directly (one volume) and
+    // through the sample array. -1 where not known (the other backends).
+    long long rays = -1, packet_rays = -1, queue_rays = -1, overlap_steps = -1;
+    long long direct_subspaces = -1, array_subspaces = -1;
+    std::string paths;  // mvr-cpu: RenderStats::paths()
+    // mvr-gl: the share of the drawn pixels that ran a program of fewer volumes than the
+    // scene's (tiles only those volumes project to); -1 elsewhere.
+    double gl_subset_fraction = -1;
 };
 
 struct BenchReport {

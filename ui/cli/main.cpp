@@ -192,6 +192,12 @@ int cmd_plan(const Args& a) {
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     Scene s = load(a, bar);
     std::printf("scene: %s\n%s", s.desc.file.c_str(), s.plan.str().c_str());
+    // Which path the rays take, counted on one frame of the CPU backend at the plan's settings.
+    if (!s.plan.volumes.empty()) {
+        RenderStats st;
+        render_cpu(s.plan.volumes, s.camera, s.plan.settings, &st);
+        std::printf("paths (one CPU frame at these settings, %s): %s\n", st.simd.c_str(), st.paths().c_str());
+    }
     return 0;
 }
 
