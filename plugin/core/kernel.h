@@ -225,9 +225,6 @@ struct Packet {
     uint64_t lane_slots = 0;  // vector lanes the classifications ran (taken / lane_slots: use)
     uint64_t overlap_steps = 0;  // lane steps where several volumes met
     uint64_t jumped = 0;         // empty samples jumped over between stretches
-    // Every lane has one stretch, from its first to its last sample in volume 0 (the tracer
-    // says so; the kernel then takes the lanes' state from lane_i).
-    bool one_stretch = true;
     // (The packet's vectors are a thread's scratch, on cache lines of their own: LineVector,
     // image.h.)
     void clear() {
@@ -239,7 +236,6 @@ struct Packet {
         lanes = 0;
         first[0] = 0;
         taken = lane_slots = overlap_steps = jumped = 0;
-        one_stretch = true;
     }
 };
 // A queue of rays through one volume, each a single stretch of samples (no gap, no other

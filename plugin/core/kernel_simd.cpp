@@ -928,10 +928,12 @@ struct LaneSums {
     VF r() const { return hn::Add(ar, pr); }
     VF g() const { return hn::Add(ag, pg); }
     VF b() const { return hn::Add(ab, pb); }
-    VF opacity() const {
+    // 1 - exp(-(sum - comp)): the opacity of a compensated depth.
+    static HWY_INLINE VF opacity(VF sum, VF comp) {
         const DF df;
-        return hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(ts, tc))));
+        return hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(sum, comp))));
     }
+    VF opacity() const { return opacity(ts, tc); }
     // Lanes m start from nothing.
     HWY_INLINE void clear(hn::Mask<DF> m) {
         ar = hn::IfThenZeroElse(m, ar), ag = hn::IfThenZeroElse(m, ag), ab = hn::IfThenZeroElse(m, ab);
@@ -945,9 +947,10 @@ struct LaneSums {
 // volume of the packet, the lane's ray in that volume (position of its first sample, step,
 // first and last sample, their partial lengths); the lanes' sums are LaneSums.
 // kOne: the packet has one volume (most packets), so every live lane is on it and no lane
-// has co-located samples: the step needs no per-volume masks, counts or slots. kFlat: every
-// lane has one stretch, so a lane ends in the vectors, without a branch.
-template <ScalarType kType, bool kMask, bool kOne, bool kFlat>
+// has co-located samples: the step needs no per-volume masks, counts or slots. (Rays of one
+// volume with one stretch go to the ray queues, queue_impl; a packet's lanes have brick
+// stretches or several volumes.)
+template <ScalarType kType, bool kMask, bool kOne>
 HWY_NOINLINE void packet_impl(Packet& p) {
     const DF df;
     const DI di;
@@ -968,20 +971,15 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         hi[l] = static_cast<int32_t>(q.k1 - base);
         bits[l] = static_cast<int32_t>(q.bits);
     };
-    for (int l = 0; l < p.lanes; ++l) p.terminated[l] = false;
-    // Every lane with one stretch, its ray through the packet's one volume (most packets): the
-    // lanes' state is their first and last sample in the lane arrays, no per-lane pass.
-    static_assert(!kFlat || kOne, "one stretch per lane: one volume");
-    const bool one_stretch = kFlat;
-    if (!one_stretch)
-        for (int l = 0; l < p.lanes; ++l) {
-            at[l] = p.first[l];
-            if (p.first[l] < p.first[l + 1]) {
-                enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
-                live[l] = -1;
-                more[l] = p.first[l] + 1 < p.first[l + 1] ? -1 : 0;
-            }
+    for (int l = 0; l < p.lanes; ++l) {
+        p.terminated[l] = false;
+        at[l] = p.first[l];
+        if (p.first[l] < p.first[l + 1]) {
+            enter(l, p.stretches[static_cast<size_t>(p.first[l])]);
+            live[l] = -1;
+            more[l] = p.first[l] + 1 < p.first[l + 1] ? -1 : 0;
         }
+    }
     // Volumes in their order in the scene: the sequential mode combines them in that order.
     int ord[kMaxPacketVolumes];
     for (int j = 0; j < nv; ++j) ord[j] = j;
@@ -995,13 +993,6 @@ HWY_NOINLINE void packet_impl(Packet& p) {
     // The lanes' state in registers; the arrays are read back only after a lane changes stretch.
     VI vlive = hn::Load(di, live), vk = hn::Load(di, k), vhi = hn::Load(di, hi), vbits = hn::Load(di, bits);
     VI vmore = hn::Load(di, more);
-    if (one_stretch) {  // (no lane goes on to a next stretch, so the arrays stay unused)
-        const auto in = hn::Lt(hn::Iota(di, 0), hn::Set(di, p.lanes));
-        vlive = hn::VecFromMask(di, in);
-        vk = hn::IfThenElseZero(in, hn::LoadU(di, I));
-        vhi = hn::IfThenElse(in, hn::LoadU(di, I + M), hn::Set(di, -1));
-        vbits = hn::IfThenElseZero(in, ione);
-    }
     VI kstop = hn::Zero(di), vterm = hn::Zero(di);
     // The samples taken, counted per lane (a vector subtraction a step, where a count of the
     // mask's bits and a store took four instructions) and summed every 2^20 steps, in the
@@ -1062,14 +1053,6 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         sums.add(step, qr, qg, qb, qt);
         if (HWY_UNLIKELY((step & 0xFFFFF) == 0)) flush_taken();
         const VF ts = sums.ts;
-        if constexpr (kFlat) {
-            const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
-            kstop = hn::IfThenElse(term, vk, kstop);
-            vterm = hn::Or(vterm, hn::VecFromMask(di, term));
-            vk = hn::Add(vk, ione);
-            vlive = hn::IfThenZeroElse(hn::Or(term, hn::Gt(vk, vhi)), vlive);
-            continue;
-        }
         const auto term = hn::RebindMask(di, hn::And(alive, hn::Ge(ts, stop)));
         if (HWY_UNLIKELY(!hn::AllFalse(di, term))) {
             kstop = hn::IfThenElse(term, vk, kstop);
@@ -1079,8 +1062,8 @@ HWY_NOINLINE void packet_impl(Packet& p) {
         vk = hn::Add(vk, ione);
         const auto ended = hn::And(hn::Ne(vlive, hn::Zero(di)), hn::Gt(vk, vhi));
         if (HWY_UNLIKELY(!hn::AllFalse(di, ended))) {
-            // Lanes past their stretch: done (most: a ray through one volume has one stretch),
-            // in the vectors; or on to the next stretch (jumping a gap), lane by lane.
+            // Lanes past their stretch: done (their last one), in the vectors; or on to the next
+            // stretch (jumping a gap), lane by lane.
             const auto next = hn::And(ended, hn::Ne(vmore, hn::Zero(di)));
             vlive = hn::IfThenZeroElse(hn::AndNot(next, ended), vlive);
             if (HWY_UNLIKELY(!hn::AllFalse(di, next))) {
@@ -1234,14 +1217,10 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
             ++refills;
             // The next rays into the idle lanes, in lane order (the first idle lanes when fewer
             // rays are left than lanes idle).
-            auto take = idle;
-            if (HWY_UNLIKELY(n - next < n_idle)) {
-                const LaneExpand e(idle);
-                // Lane l of idle takes ray rank(l): those of rank below the rays left.
-                const VI rk = e(izero, hn::Iota(di, 0));
-                take = hn::And(idle, hn::Lt(rk, hn::Set(di, n - next)));
-            }
-            const LaneExpand e(idle);  // (lanes of idle not in take get rays past the queue: masked below)
+            const LaneExpand e(idle);
+            auto take = idle;  // (lanes of idle not in take get rays past the queue: masked below)
+            if (HWY_UNLIKELY(n - next < n_idle))  // lane l of idle takes ray rank(l), if there is one
+                take = hn::And(idle, hn::Lt(e(izero, hn::Iota(di, 0)), hn::Set(di, n - next)));
             for (int a = 0; a < 2; ++a) {
                 const VI old = hn::Load(di, li + a * M);
                 hn::Store(hn::IfThenElse(take, e(old, hn::LoadU(di, q.k[a] + next)), old), di, li + a * M);
@@ -1279,8 +1258,7 @@ HWY_NOINLINE void queue_impl(RayQueue& q) {
     q.lane_slots += slots;
     q.refills += refills;
     for (int i = 0; i < done; i += N)
-        hn::Store(hn::Neg(hn::Expm1(df, hn::Neg(hn::Sub(hn::Load(df, q.sum + i), hn::Load(df, q.comp + i))))), df,
-                  q.opacity + i);
+        hn::Store(LaneSums::opacity(hn::Load(df, q.sum + i), hn::Load(df, q.comp + i)), df, q.opacity + i);
 }
 
 template <ScalarType kType>
@@ -1364,12 +1342,10 @@ HWY_NOINLINE void BoxRaysImpl(const VolumeSetup& v, const VolumeRays& r, const R
 
 template <ScalarType kType, bool kMask>
 void trace_packet_t(Packet& p) {
-    if (p.vols.size() == 1 && p.one_stretch)
-        packet_impl<kType, kMask, true, true>(p);
-    else if (p.vols.size() == 1)
-        packet_impl<kType, kMask, true, false>(p);
+    if (p.vols.size() == 1)
+        packet_impl<kType, kMask, true>(p);
     else
-        packet_impl<kType, kMask, false, false>(p);
+        packet_impl<kType, kMask, false>(p);
 }
 
 void TracePacket(Packet& p) {

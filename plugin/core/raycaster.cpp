@@ -1497,7 +1497,6 @@ struct alignas(128) Tracer {
         }
         if (act.size() > 64 || !fits(lo, hi, nvols)) return false;
         const int l = packet.lanes;
-        packet.one_stretch = false;  // (pieces may be parts of the volume's interval)
         if (act.size() <= 2) {
             // One or two pieces (most rays): their stretches without the general sweep.
             const int nh = static_cast<int>(act.size());
@@ -1753,7 +1752,6 @@ struct alignas(128) Tracer {
     // bits[i], kb[0] <= kb[1]), and the lane closed with its pixel out.
     void end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out) {
         auto& sv = packet.stretches;
-        if (nh != 1) packet.one_stretch = false;
         // Field by field (a braced temporary was copied through the stack with a stalled
         // store-to-load forward, 3% of a frame).
         auto push = [&](int64_t k0, int64_t k1, uint32_t bits) {
@@ -2052,7 +2050,7 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
         fb.drawn_.size() != static_cast<size_t>(tw) * th) {
         img = Image(st.width, st.height, Image::kUninitialised);
         fb.drawn_.assign(static_cast<size_t>(tw) * th, 1);  // unknown contents
-        if (fb.scratch_) fb.scratch_->known = false;
+        fb.scratch_->known = false;
     }
     int threads = thread_count(st.threads);
     std::vector<std::unique_ptr<Tracer>>& kept = fb.scratch_->tracers;
