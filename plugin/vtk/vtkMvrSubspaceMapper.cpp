@@ -150,6 +150,33 @@ vtkTypeUInt64 vtkMvrSubspaceMapper::GetLastSampleCount() const {
     return this->Internals->stats.samples;
 }
 
+bool vtkMvrSubspaceMapper::EnsureInputPort(int port) {
+    if (port < 0) return true;  // VTK's own error for a negative port follows
+    if (port >= kMaxInputPorts) {
+        vtkErrorMacro(<< "port " << port << " is out of range: vtkMvrSubspaceMapper takes ports 0.."
+                      << kMaxInputPorts - 1);
+        return false;
+    }
+    if (port >= this->GetNumberOfInputPorts()) this->SetNumberOfInputPorts(port + 1);
+    return true;
+}
+
+void vtkMvrSubspaceMapper::SetInputConnection(int port, vtkAlgorithmOutput* input) {
+    if (this->EnsureInputPort(port)) this->Superclass::SetInputConnection(port, input);
+}
+
+void vtkMvrSubspaceMapper::AddInputConnection(int port, vtkAlgorithmOutput* input) {
+    if (this->EnsureInputPort(port)) this->Superclass::AddInputConnection(port, input);
+}
+
+void vtkMvrSubspaceMapper::SetInputDataObject(int port, vtkDataObject* data) {
+    if (this->EnsureInputPort(port)) this->Superclass::SetInputDataObject(port, data);
+}
+
+void vtkMvrSubspaceMapper::AddInputDataObject(int port, vtkDataObject* data) {
+    if (this->EnsureInputPort(port)) this->Superclass::AddInputDataObject(port, data);
+}
+
 void vtkMvrSubspaceMapper::ReleaseGraphicsResources(vtkWindow* win) {
     if (this->Internals->quad) {
         this->Internals->quad->ReleaseGraphicsResources(win);

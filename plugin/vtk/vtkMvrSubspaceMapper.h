@@ -2,8 +2,8 @@
  * @class   vtkMvrSubspaceMapper
  * @brief   Subspace multi-volume ray casting (mvr) as a drop-in for vtkGPUVolumeRayCastMapper.
  *
- * Renders a vtkVolume, or a vtkMultiVolume with one vtkImageData per input port (no limit of
- * 10 ports), with mvr's subspace ray caster: one set of sample positions shared by all
+ * Renders a vtkVolume, or a vtkMultiVolume with one vtkImageData per input port, with mvr's
+ * subspace ray caster: one set of sample positions shared by all
  * volumes, each volume intersected in its own index space, co-located samples combined by the
  * overlap mode (sequential, weighted or extinction), front-to-back compositing with early ray
  * termination. Each port's vtkVolumeProperty gives colour, scalar opacity, unit distance and
@@ -13,6 +13,13 @@
  *
  * Because vtkMultiVolume requires a vtkGPUVolumeRayCastMapper, an existing scene switches to
  * mvr by replacing vtkGPUVolumeRayCastMapper::New() with vtkMvrSubspaceMapper::New().
+ *
+ * Ports: vtkGPUVolumeRayCastMapper has 10 input ports and VTK refuses a connection to port 10
+ * or above. This mapper starts with the same 10 and adds ports as inputs are connected
+ * (SetInputConnection, SetInputDataObject and their Add variants on port n give it at least
+ * n + 1 ports, up to kMaxInputPorts), so a vtkMultiVolume of 100 or more volumes renders on
+ * both backends. The GL backend packs the voxels of many small inputs into few 3D textures
+ * (gl_renderer.h), so the texture units do not limit the number of volumes either.
  *
  * Two backends give the same picture within stated tolerances (docs/gl_backend.md): GL runs
  * the ray caster as a GLSL program generated for the scene (CT and masks as 8/16-bit 3D
@@ -154,6 +161,21 @@ public:
     double GetLastRenderSeconds() const;
     vtkTypeUInt64 GetLastSampleCount() const;
 
+    ///@{
+    /// Connecting an input to port n >= GetNumberOfInputPorts() first adds the ports up to n
+    /// (VTK's own mapper has a fixed 10). Ports above kMaxInputPorts - 1 are refused with an
+    /// error, as VTK refuses a negative port.
+    static constexpr int kMaxInputPorts = 1 << 16;
+    using vtkGPUVolumeRayCastMapper::AddInputConnection;
+    using vtkGPUVolumeRayCastMapper::AddInputDataObject;
+    using vtkGPUVolumeRayCastMapper::SetInputConnection;
+    using vtkGPUVolumeRayCastMapper::SetInputDataObject;
+    void SetInputConnection(int port, vtkAlgorithmOutput* input) override;
+    void AddInputConnection(int port, vtkAlgorithmOutput* input) override;
+    void SetInputDataObject(int port, vtkDataObject* data) override;
+    void AddInputDataObject(int port, vtkDataObject* data) override;
+    ///@}
+
     /// \warning INTERNAL METHOD - called by vtkVolume / vtkMultiVolume.
     void Render(vtkRenderer* ren, vtkVolume* vol) override;
     void ReleaseGraphicsResources(vtkWindow* win) override;
@@ -184,6 +206,8 @@ private:
     vtkMvrSubspaceMapper(const vtkMvrSubspaceMapper&) = delete;
     void operator=(const vtkMvrSubspaceMapper&) = delete;
     void RenderInternal(vtkRenderer* ren, vtkVolume* vol);
+    // Adds input ports so that `port` exists (false, with an error, where it cannot).
+    bool EnsureInputPort(int port);
     void DrawImage(vtkRenderer* ren, const float* rgba_bottom_up, int w, int h);
     // Draws the frame with the GL backend; throws mvr::Error where it cannot.
     void RenderGL(vtkRenderer* ren, const std::vector<mvr::RenderVolume>& volumes,

@@ -19,6 +19,8 @@
 #include <vtkVolumeProperty.h>
 #include <vtkWindowToImageFilter.h>
 
+#include <chrono>
+
 #include "plugin/base/error.h"
 #include "plugin/core/raycaster.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
@@ -318,32 +320,67 @@ TEST_F(GlTest, TenPorts) {
     expect_8bit_close(got, want, 1.01, 0.5, "ten cubes");
 }
 
-// More distinct CT grids than texture units: GL refuses with the reason, before uploading.
-TEST_F(GlTest, TooManyGridsAreRefused) {
+// More distinct CT grids than texture units (40 here, llvmpipe has 32 units): their voxels
+// are packed into one texture with a border of one voxel each, and the picture is the CPU's,
+// for trilinear and nearest reads, one-voxel-thick grids, turned and overlapping grids.
+TEST_F(GlTest, ManyGridsArePackedIntoFewTextures) {
     std::vector<RenderVolume> vols;
+    uint32_t seed = 12345;
+    auto rnd = [&] {
+        seed = seed * 1664525u + 1013904223u;
+        return (seed >> 8) % 1000 / 1000.0;
+    };
     for (int i = 0; i < 40; ++i) {
         auto g = std::make_shared<Grid>();
-        g->dims = {6, 6, 6};
+        g->dims = {5 + i % 4, 6 + i % 3, i % 7 == 0 ? 1 : 4 + i % 5};
         g->type = ScalarType::Int16;
-        g->set_geometry({i * 7.0, 0, 0}, {1, 1, 1}, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+        const double c = std::cos(0.3 * i), sn = std::sin(0.3 * i);
+        g->set_geometry({(i % 8) * 4.5, (i / 8) * 5.0, 0.4 * (i % 3)}, {0.9, 1.0, 1.1},
+                        {c, -sn, 0, sn, c, 0, 0, 0, 1});
         g->allocate();
+        for (size_t v = 0; v < g->voxel_count(); ++v) g->set_stored(v, std::floor(rnd() * 200));
         RenderVolume r;
         r.name = "grid" + std::to_string(i);
         r.grid = g;
         r.crop = IndexBox::whole(*g);
-        r.tf.opacity = {{0, 0.3}};
+        r.interpolation = i % 5 == 3 ? Interpolation::Nearest : Interpolation::Linear;
+        r.tf.color = {{0, 0.2, 0.4 + 0.01 * i, 1}, {200, 1, 0.8, 0.1}};
+        r.tf.opacity = {{0, 0.0}, {200, 0.6}};
         vols.push_back(r);
     }
     RenderSettings st;
-    st.width = st.height = 16;
+    st.width = st.height = 96;
+    st.sample_distance = 0.3;
+    CameraDesc cd;
+    cd.view = "anterior";
+    cd.elevation = 25;
+    cd.azimuth = 20;
+    Camera cam = scene_camera(cd, vols);
+    Image cpu = render_cpu(vols, cam, st);
+    ASSERT_GT(coverage(cpu), 0.1);
     gl::GlRenderer r;
-    try {
-        r.render_image(context(), vols, scene_camera(CameraDesc{}, vols), st);
-        ADD_FAILURE() << "40 grids should not fit the texture units";
-    } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find("texture units"), std::string::npos) << e.what();
-    }
-    EXPECT_EQ(r.counters().grid_uploads, 0);
+    Image got = r.render_image(context(), vols, cam, st);
+    ImageError e = image_error(got, cpu);
+    std::printf("[ measured ] 40 grids packed, GL vs CPU: rmse %.3g, max abs %.3g\n", e.rmse, e.max_abs);
+    EXPECT_LE(e.rmse, 2e-5) << e.str() << "; " << worst_pixel(got, cpu);
+    EXPECT_LE(e.max_abs, 5e-4) << e.str() << "; " << worst_pixel(got, cpu);
+    EXPECT_EQ(r.counters().packed_sources, 40);
+    EXPECT_EQ(r.counters().packed_grids, 1);
+    EXPECT_EQ(r.counters().grid_uploads, 1) << "one packed texture";
+    EXPECT_EQ(r.plan().grids.size(), 1u);
+    // The next frame reuses the packed texture; a TF edit does not repack either.
+    vols[3].tf.opacity = {{0, 0.0}, {200, 0.9}};
+    Image again = r.render_image(context(), vols, cam, st);
+    EXPECT_EQ(r.counters().grid_uploads, 1);
+    EXPECT_LE(image_error(again, render_cpu(vols, cam, st)).max_abs, 5e-4);
+    // New voxels in one grid (a new Grid object): packed and uploaded again.
+    auto g2 = std::make_shared<Grid>(*vols[5].grid);
+    g2->data = std::make_shared<std::vector<uint8_t>>(*g2->data);
+    for (size_t v = 0; v < g2->voxel_count(); ++v) g2->set_stored(v, 190);
+    vols[5].grid = g2;
+    Image third = r.render_image(context(), vols, cam, st);
+    EXPECT_EQ(r.counters().grid_uploads, 2);
+    EXPECT_LE(image_error(third, render_cpu(vols, cam, st)).max_abs, 5e-4);
 }
 
 // A grid GL cannot hold (wider than the 3D texture limit): Auto renders on the CPU after one
@@ -382,4 +419,54 @@ TEST_F(GlTest, AutoFallsBackToTheCpu) {
     EXPECT_GE(log->errors, 1) << "GL alone reports why it drew nothing";
     log->warnings = 0;  // the expected ones
     log->errors = 0;
+}
+
+namespace {
+
+// The atlas (one volume per label and parcel, each its own vtkImageData and mask) with more
+// than 100 volumes.
+Scene big_atlas(int px) {
+    std::string dir = mvr::testing::temp_dir("mapper_atlas");
+    mvr::testing::write_text(dir + "/a.json",
+                             R"({"data": {"ct": "phantom", "phantom": {"size": 64}, "atlas": {"parcels": 6}},
+                                 "camera": {"view": "anterior", "elevation": 10},
+                                 "render": {"size": [)" + std::to_string(px) + ", " + std::to_string(px) + "]}}");
+    return build_scene(parse_scene(dir + "/a.json"));
+}
+
+}  // namespace
+
+// More than 100 volumes through one vtkMultiVolume, on both backends: VTK's own mapper stops
+// at port 9; this one adds ports, and GL packs the 100+ grids into few textures. Both draw
+// mvr's own picture of all the volumes, and the volumes on the last ports are in it.
+TEST_F(GlTest, MoreThanOneHundredPortsOnBothBackends) {
+    Scene s = big_atlas(96);
+    const size_t n = s.plan.volumes.size();
+    ASSERT_GE(n, 100u);
+    Image want = over_background(render_scene(s), std::array<float, 3>{0, 0, 0}.data());
+    ASSERT_GT(coverage(want), 0.05);
+    // Without the volumes on the last ten ports the picture differs: they are drawn.
+    Scene fewer = s;
+    fewer.plan.volumes.resize(n - 10);
+    Image want_fewer = over_background(render_scene(fewer), std::array<float, 3>{0, 0, 0}.data());
+    const double missing = image_error(want_fewer, want).max_abs;
+    std::printf("[ measured ] %zu volumes; the last 10 change a pixel by up to %.1f/255\n", n,
+                missing * 255);
+    ASSERT_GT(missing, 8.0 / 255);
+
+    for (int backend : {vtkMvrSubspaceMapper::CPU, vtkMvrSubspaceMapper::GL}) {
+        const std::string name = backend == vtkMvrSubspaceMapper::GL ? "GL" : "CPU";
+        VtkScene v(s, backend);
+        EXPECT_GE(v.mapper->GetNumberOfInputPorts(), static_cast<int>(n));
+        EXPECT_EQ(v.mapper->GetNumberOfInputConnections(static_cast<int>(n) - 1), 1);
+        auto t0 = std::chrono::steady_clock::now();
+        Image got = grab(v.win);
+        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::printf("[ measured ] %s backend: first frame %.2f s\n", name.c_str(), secs);
+        EXPECT_EQ(v.mapper->GetLastBackend(), backend) << name;
+        // Measured on llvmpipe: CPU max 0.5/255, rmse 0.18/255; GL max 0.96/255, rmse 0.18/255.
+        expect_8bit_close(got, want, backend == vtkMvrSubspaceMapper::GL ? 2.01 : 1.01, 0.3,
+                          std::to_string(n) + " volumes, " + name + " backend");
+        EXPECT_GT(image_error(got, want_fewer).max_abs, missing / 2) << name;
+    }
 }

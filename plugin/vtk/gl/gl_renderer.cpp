@@ -23,6 +23,7 @@
 #include "plugin/base/error.h"
 #include "plugin/core/footprint.h"
 #include "plugin/vtk/gl/mask_atlas.h"
+#include "plugin/vtk/gl/grid_pack.h"
 #include "transfer_functions/preintegration.h"
 
 namespace mvr::gl {
@@ -31,7 +32,11 @@ std::string GlCounters::str() const {
     return std::to_string(compiles) + " program(s) compiled" +
            (subset_compiles > 0 ? " (and " + std::to_string(subset_compiles) + " of subsets of the volumes)" : std::string()) +
            ", " + std::to_string(cache_hits) +
-           " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s), " +
+           " cache hit(s), " + std::to_string(grid_uploads) + " grid upload(s)" +
+           (packed_sources > 0 ? " (the last prepare packed " + std::to_string(packed_sources) +
+                                     " grids into " + std::to_string(packed_grids) + ")"
+                               : std::string()) +
+           ", " +
            std::to_string(mask_uploads) + " mask atlas build(s), " + std::to_string(table_uploads) +
            " table upload(s), " + std::to_string(preintegration_builds) +
            " pre-integration table build(s), " + std::to_string(draws) + " draw(s)" +
@@ -209,6 +214,7 @@ struct GlRenderer::Impl {
     vtkOpenGLRenderWindow* context = nullptr;  // the window the resources below belong to
 
     std::map<const Grid*, GridTex> grids;
+    GridPacker packer;  // many grids: their boxes packed into few (grid_pack.h)
     std::vector<const Grid*> grid_order;  // grid index in the plan -> cached grid
 
     // Mask atlas: the masks it holds (kept alive) with their sizes, its pages, placements.
@@ -274,6 +280,7 @@ void GlRenderer::Impl::release_data(vtkWindow* win) {
         if (kv.second.tex && win) kv.second.tex->ReleaseGraphicsResources(win);
     grids.clear();
     grid_order.clear();
+    packer.clear();
     for (auto& p : pages)
         if (p && win) p->ReleaseGraphicsResources(win);
     pages.clear();
@@ -670,22 +677,37 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
     m.have_plan = false;
     if (vols.empty()) return;
 
-    // Every distinct grid, the mask pages, the tables and the depth take a texture unit each:
-    // refuse before uploading anything when the grids alone are too many.
+    // Every distinct grid, the mask pages, the tables and the depth take a texture unit each.
+    // More grids than that (a vtkMultiVolume of many inputs: a grid each) are packed into few
+    // (grid_pack.h); refuse before uploading anything when even those are too many.
     GLint units = 16;
     glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
     auto check_units = [&](size_t grids, size_t pages) {
         if (static_cast<GLint>(grids + pages + 4) > units)
             fail("GL backend: the scene needs " + std::to_string(grids + pages + 4) +
                  " texture units, this GL has " + std::to_string(units) +
-                 " (distinct CT grids each take one)");
+                 " (distinct CT grids each take one, after packing the small ones)");
     };
-    {
+    auto count_grids = [](const std::vector<const RenderVolume*>& vs) {
         std::vector<const Grid*> distinct;
-        for (const RenderVolume* v : vols)
+        for (const RenderVolume* v : vs)
             if (std::find(distinct.begin(), distinct.end(), v->grid.get()) == distinct.end())
                 distinct.push_back(v->grid.get());
-        check_units(distinct.size(), 0);
+        return distinct.size();
+    };
+    {
+        const int max3d = vtkTextureObject::GetMaximumTextureSize3D(win);
+        std::vector<std::array<int, 3>> mask_sizes;
+        for (const RenderVolume* v : vols)
+            if (v->mask) mask_sizes.push_back(v->crop.size());
+        const size_t pages = mask_sizes.empty() ? 0 : pack_atlas(mask_sizes, max3d).pages.size();
+        if (static_cast<GLint>(count_grids(vols) + pages + 4) > units)
+            vols = m.packer.pack(vols, max3d);
+        else
+            m.packer.clear();
+        m.counters.packed_sources = m.packer.packed_sources();
+        m.counters.packed_grids = m.packer.packed_grids();
+        check_units(count_grids(vols), pages);
     }
 
     // Grids: one texture per distinct Grid, uploaded once; the rest of the cache is dropped.

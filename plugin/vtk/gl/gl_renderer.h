@@ -49,6 +49,9 @@ struct GlCounters {
     int subset_compiles = 0;  // programs of subsets of the volumes built (for the tiles only they project to)
     int cache_hits = 0;     // prepares that changed program and found it in the cache
     int grid_uploads = 0;   // CT grids uploaded
+    // The last prepare(): grids whose boxes went into packed grids (more distinct grids than
+    // texture units, grid_pack.h), and the packed grids made of them (0, 0: none packed).
+    int packed_sources = 0, packed_grids = 0;
     int mask_uploads = 0;   // mask atlases built
     int table_uploads = 0;  // transfer-function table textures written
     int preintegration_builds = 0;  // pre-integration tables computed (TF, step or size changed)
