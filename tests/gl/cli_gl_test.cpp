@@ -9,6 +9,8 @@
 #include <cstdlib>
 #include <string>
 
+#include "plugin/vtk/gl/gl_info.h"
+#include "plugin/vtk/gl/gl_renderer.h"
 #include "tests/test_util.h"
 #include "ui/scene/png.h"
 #include "ui/scene/scene.h"
@@ -88,26 +90,94 @@ TEST(CliGl, SceneBackendIsUsedAndTheOptionOverridesIt) {
     r = run("render " + cfg + " -o " + dir + "/b.png --stats --backend cpu");
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_EQ(r.out.find("gl: "), std::string::npos) << r.out;
-    cfg = config(dir, kCubes, R"(, "backend": "auto")");
-    r = run("render " + cfg + " -o " + dir + "/c.png --stats");
-    ASSERT_EQ(r.code, 0) << r.err;
-    EXPECT_NE(r.out.find("gl: first frame"), std::string::npos) << "auto under X is gl: " << r.out;
+    EXPECT_NE(r.out.find("backend: cpu (--backend cpu)"), std::string::npos) << r.out;
 }
 
-// More volumes than the mapper's ports (VTK's 10): rendered on the CPU, said once, without
-// VTK's errors for every port past the tenth.
-TEST(CliGl, ManyVolumesRenderOnTheCpuWithANote) {
+// `auto` asks what the OpenGL renderer is: on a software rasterizer (llvmpipe under Xvfb, as
+// here) the CPU backend, which is faster there (the atlas at 512x512: 0.11 s on the CPU, 3.2 s
+// a frame on llvmpipe); on a GPU, GL. --stats and `mvr plan` say which and why.
+TEST(CliGl, AutoChoosesByTheGlRenderer) {
+    ASSERT_TRUE(mvr::gl::gl_context_available());
+    const mvr::gl::GlInfo& info = mvr::gl::query_gl_info();
+    ASSERT_TRUE(info.ok) << info.error;
+    std::printf("[ measured ] GL_RENDERER \"%s\"\n", info.renderer.c_str());
+    const bool software = mvr::gl::is_software_renderer(info.renderer);
+    std::string dir = tu::temp_dir("cli_gl_auto");
+    std::string cfg = config(dir, kCubes, R"(, "backend": "auto")");
+    Result r = run("render " + cfg + " -o " + dir + "/c.png --stats");
+    ASSERT_EQ(r.code, 0) << r.err;
+    if (software) {
+        EXPECT_EQ(r.out.find("gl: first frame"), std::string::npos) << "auto on " << info.renderer << ": " << r.out;
+        EXPECT_NE(r.out.find("backend: cpu (auto: the OpenGL renderer \"" + info.renderer +
+                             "\" is a software rasterizer"),
+                  std::string::npos)
+            << r.out;
+    } else {
+        EXPECT_NE(r.out.find("gl: first frame"), std::string::npos) << "auto on a GPU: " << r.out;
+        EXPECT_NE(r.out.find("backend: gl (auto: the OpenGL renderer \"" + info.renderer + "\""),
+                  std::string::npos)
+            << r.out;
+    }
+    EXPECT_EQ(r.err.find("auto backend"), std::string::npos) << "no fallback note: " << r.err;
+    r = run("plan " + cfg);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find(std::string("backend: ") + (software ? "cpu" : "gl") + " (auto: the OpenGL renderer"),
+              std::string::npos)
+        << r.out;
+    r = run("plan " + cfg + " --backend gl");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("backend: gl (--backend gl)"), std::string::npos) << r.out;
+}
+
+TEST(CliGl, SoftwareRenderersAreKnownByName) {
+    using mvr::gl::GlInfo;
+    auto pick = [](const std::string& renderer) {
+        GlInfo i;
+        i.ok = true;
+        i.renderer = renderer;
+        i.vendor = "v";
+        std::string why;
+        std::string b = mvr::gl::auto_backend(i, &why);
+        EXPECT_NE(why.find(renderer), std::string::npos) << why;
+        return b;
+    };
+    EXPECT_EQ(pick("llvmpipe (LLVM 15.0.6, 256 bits)"), "cpu");
+    EXPECT_EQ(pick("softpipe"), "cpu");
+    EXPECT_EQ(pick("Software Rasterizer"), "cpu");  // Mesa's swrast
+    EXPECT_EQ(pick("zink (llvmpipe (LLVM 15.0.6, 256 bits))"), "cpu");
+    EXPECT_EQ(pick("Google SwiftShader"), "cpu");
+    EXPECT_EQ(pick("GDI Generic"), "cpu");
+    EXPECT_EQ(pick("NVIDIA GeForce RTX 3080/PCIe/SSE2"), "gl");
+    EXPECT_EQ(pick("AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)"), "gl");
+    EXPECT_EQ(pick("Mesa Intel(R) UHD Graphics 620 (KBL GT2)"), "gl");
+    GlInfo none;
+    none.error = "no context";
+    std::string why;
+    EXPECT_EQ(mvr::gl::auto_backend(none, &why), "cpu");
+    EXPECT_NE(why.find("no context"), std::string::npos) << why;
+}
+
+// More volumes than VTK's 10 ports (the atlas, one vtkImageData and mask per volume): drawn
+// by GL through vtkMultiVolume, the CPU's picture, no note and no VTK port errors.
+TEST(CliGl, ManyVolumesRenderOnGl) {
     std::string dir = tu::temp_dir("cli_gl_many");
     std::string cfg = dir + "/atlas.json";
     tu::write_text(cfg, R"({"data": {"ct": "phantom", "phantom": {"size": 48}, "atlas": {"parcels": 2}},
         "render": {"size": [64, 64]}})");
-    Result r = run("render " + cfg + " -o " + dir + "/a.png --backend gl --stats");
+    Result r = run("render " + cfg + " -o " + dir + "/gl.png --backend gl --stats");
     ASSERT_EQ(r.code, 0) << r.err;
-    EXPECT_NE(r.err.find("at most 10 volumes"), std::string::npos) << r.err;
-    EXPECT_NE(r.err.find("rendering on the CPU"), std::string::npos) << r.err;
-    EXPECT_EQ(r.err.find("input port index"), std::string::npos) << "VTK's port errors: " << r.err;
-    EXPECT_EQ(r.out.find("gl: "), std::string::npos) << r.out;
-    EXPECT_EQ(mvr::read_png(dir + "/a.png").width, 64);
+    EXPECT_EQ(r.err.find("rendering on the CPU"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("VTK"), std::string::npos) << "VTK logged something: " << r.err;
+    EXPECT_NE(r.out.find("gl: first frame"), std::string::npos) << r.out;
+    Result c = run("render " + cfg + " -o " + dir + "/cpu.png --backend cpu");
+    ASSERT_EQ(c.code, 0) << c.err;
+    mvr::Image a = mvr::read_png(dir + "/cpu.png"), b = mvr::read_png(dir + "/gl.png");
+    ASSERT_EQ(b.width, 64);
+    mvr::ImageError e = mvr::image_error(b, a);
+    std::printf("[ measured ] mvr render gl vs cpu, 46 volumes: max %.2f/255 rmse %.3f/255\n",
+                e.max_abs * 255, e.rmse * 255);
+    EXPECT_LE(e.max_abs, 2.01 / 255) << e.str();
+    EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
 }
 
 TEST(CliGl, BadBackendNames) {

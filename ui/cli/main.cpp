@@ -40,7 +40,7 @@ const char* kUsage =
     "             [--sample-distance MM] [--subspace K] [--sample-array] [--threads N] [--reference]\n"
     "             [--stats] [--backend cpu|gl|auto]\n"
     "             [--integrator exponential|preintegrated|trapezoid|adaptive] [--tolerance E]\n"
-    "  mvr plan [SCENE] [--size WxH]\n"
+    "  mvr plan [SCENE] [--size WxH] [--backend cpu|gl|auto]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
@@ -153,22 +153,19 @@ int cmd_render(const Args& a) {
     // --backend overrides the scene's render.backend; gl needs an X display (see render_gl.h).
     const std::string* be = a.opt("--backend");
     if (be && a.flag("--reference") && *be != "cpu") fail("--reference is computed on the CPU");
-    std::string note, gl_stats;
-    const std::string backend =
-        a.flag("--reference") ? "cpu" : cli::choose_backend(be ? *be : s.desc.backend, &note);
+    std::string note, gl_stats, reason = "--reference is computed on the CPU";
+    const std::string backend = a.flag("--reference")
+                                    ? "cpu"
+                                    : cli::choose_backend(be ? *be : s.desc.backend, &note, &reason);
+    if (reason == "requested") reason = be ? "--backend " + *be : "the scene's render.backend";
     if (!note.empty()) std::fprintf(stderr, "mvr: %s\n", note.c_str());
     std::string used = backend;
     if (backend == "gl" && !gl::supports_integrator(s.plan.settings.integrator)) {
         std::fprintf(stderr, "mvr: the GL backend has no %s integrator; rendering on the CPU\n",
                      integrator_name(s.plan.settings.integrator));
         used = "cpu";
-    }
-    if (used == "gl" && static_cast<int>(s.plan.volumes.size()) > cli::gl_max_volumes()) {
-        std::fprintf(stderr,
-                     "mvr: the GL backend takes at most %d volumes through vtkMultiVolume (VTK's input "
-                     "ports), the scene has %zu; rendering on the CPU\n",
-                     cli::gl_max_volumes(), s.plan.volumes.size());
-        used = "cpu";
+        reason += std::string("; the GL backend has no ") +
+                  integrator_name(s.plan.settings.integrator) + " integrator";
     }
     if (a.flag("--reference")) {
         im = render_reference(s.plan.volumes, s.camera, s.plan.settings);
@@ -183,8 +180,10 @@ int cmd_render(const Args& a) {
     write_png(im, s.desc.background.data(), *out);
     std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
                 im.height);
-    if (a.flag("--stats") && !a.flag("--reference"))
+    if (a.flag("--stats") && !a.flag("--reference")) {
+        std::printf("backend: %s (%s)\n", used.c_str(), reason.c_str());
         std::printf("%s\n", used == "gl" ? gl_stats.c_str() : stats.str().c_str());
+    }
     return 0;
 }
 
@@ -192,6 +191,21 @@ int cmd_plan(const Args& a) {
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     Scene s = load(a, bar);
     std::printf("scene: %s\n%s", s.desc.file.c_str(), s.plan.str().c_str());
+    // The backend `mvr render` would take for this scene (its render.backend, or --backend).
+    {
+        const std::string* be = a.opt("--backend");
+        const std::string requested = be ? *be : s.desc.backend;
+        std::string note, reason, backend;
+        try {
+            backend = cli::choose_backend(requested, &note, &reason);
+        } catch (const Error& e) {
+            if (requested != "gl") throw;  // a bad name
+            backend = "none";
+            reason = e.what();
+        }
+        if (reason == "requested") reason = be ? "--backend " + *be : "the scene's render.backend";
+        std::printf("backend: %s (%s)\n", backend.c_str(), reason.c_str());
+    }
     // Which path the rays take, counted on one frame of the CPU backend at the plan's settings.
     if (!s.plan.volumes.empty()) {
         RenderStats st;

@@ -15,6 +15,7 @@
 #include <cstdio>
 
 #include "plugin/base/error.h"
+#include "plugin/vtk/gl/gl_info.h"
 #include "plugin/vtk/gl/gl_renderer.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
@@ -48,28 +49,28 @@ struct OutputScope {
 
 }  // namespace
 
-std::string choose_backend(const std::string& requested, std::string* note) {
+std::string choose_backend(const std::string& requested, std::string* note, std::string* reason) {
     if (note) note->clear();
-    if (requested == "cpu") return "cpu";
+    auto said = [&](const std::string& backend, const std::string& why) {
+        if (reason) *reason = why;
+        return backend;
+    };
+    if (requested == "cpu") return said("cpu", "requested");
     if (requested != "gl" && requested != "auto")
         fail("unknown backend \"" + requested + "\" (cpu, gl, auto)");
     std::string why;
-    if (gl::gl_context_available(&why)) return "gl";
-    if (requested == "gl") fail("the gl backend needs OpenGL: " + why);
-    if (note) *note = "auto backend: using cpu (" + why + ")";
-    return "cpu";
-}
-
-int gl_max_volumes() {
-    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
-    return mapper->GetNumberOfInputPorts();
+    if (!gl::gl_context_available(&why)) {
+        if (requested == "gl") fail("the gl backend needs OpenGL: " + why);
+        if (note) *note = "auto backend: using cpu (" + why + ")";
+        return said("cpu", "auto: no OpenGL (" + why + ")");
+    }
+    if (requested == "gl") return said("gl", "requested");
+    std::string auto_why;
+    const std::string backend = gl::auto_backend(gl::query_gl_info(), &auto_why);
+    return said(backend, "auto: " + auto_why);
 }
 
 Image render_scene_gl(const Scene& s, std::string* stats) {
-    if (static_cast<int>(s.plan.volumes.size()) > gl_max_volumes())
-        fail("gl backend: the scene has " + std::to_string(s.plan.volumes.size()) +
-             " volumes, the mapper takes at most " + std::to_string(gl_max_volumes()) +
-             " (vtkMultiVolume's input ports)");
     std::string why;
     if (!gl::gl_context_available(&why)) fail("the gl backend needs OpenGL: " + why);
     const RenderSettings& st = s.plan.settings;

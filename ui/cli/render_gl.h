@@ -12,12 +12,12 @@ namespace mvr::cli {
 
 // The backend to use for a requested "cpu", "gl" or "auto": returns "cpu" or "gl". "gl"
 // without a usable X display fails (mvr::Error) saying what is missing; "auto" then returns
-// "cpu" and puts the reason into `note`. Fails for any other name.
-std::string choose_backend(const std::string& requested, std::string* note);
-
-// The most volumes render_scene_gl takes: the mapper's input ports (vtkMultiVolume's, which
-// it inherits from VTK's GPU mapper: 10). `mvr render` renders a scene of more on the CPU.
-int gl_max_volumes();
+// "cpu" and puts the reason into `note` (for stderr). "auto" with X asks the OpenGL renderer
+// (gl_info.h): a software rasterizer such as Mesa's llvmpipe gives "cpu", a GPU "gl".
+// `reason` (optional) says which was chosen and why, for --stats and `mvr plan`. Fails for
+// any other name.
+std::string choose_backend(const std::string& requested, std::string* note,
+                           std::string* reason = nullptr);
 
 // Renders the scene through the mapper's GL backend, same camera and background as the CPU
 // path: an opaque linear image (alpha 1), row 0 at the top. `stats` (optional) gets timings
