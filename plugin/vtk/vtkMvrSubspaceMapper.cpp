@@ -17,8 +17,10 @@
 #include <vtkVolume.h>
 #include <vtkVolumeProperty.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <set>
 #include <vector>
@@ -52,6 +54,108 @@ struct CachedMask {
     std::shared_ptr<const std::vector<uint8_t>> mask;
 };
 
+// A VTK setting mvr does not implement yet (the clinical-rendering issue will): the mapper
+// warns once per mapper for each, naming it, and renders without it.
+struct Unsupported {
+    std::string key;   // once per key
+    std::string what;  // the warning's subject: the property and its setter
+    std::string effect = "is not supported yet and is ignored";
+    std::vector<int> ports;  // the volumes' ports that set it (volume properties)
+};
+
+const char* blend_name(int mode) {
+    switch (mode) {
+        case vtkVolumeMapper::MAXIMUM_INTENSITY_BLEND: return "maximum intensity";
+        case vtkVolumeMapper::MINIMUM_INTENSITY_BLEND: return "minimum intensity";
+        case vtkVolumeMapper::AVERAGE_INTENSITY_BLEND: return "average intensity";
+        case vtkVolumeMapper::ADDITIVE_BLEND: return "additive";
+        case vtkVolumeMapper::ISOSURFACE_BLEND: return "isosurface";
+        case vtkVolumeMapper::SLICE_BLEND: return "slice";
+        default: return "unknown";
+    }
+}
+
+std::string number(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
+}
+
+// The mapper's own settings that change the picture and that mvr ignores.
+std::vector<Unsupported> mapper_unsupported(vtkMvrSubspaceMapper* m) {
+    std::vector<Unsupported> out;
+    if (m->GetBlendMode() != vtkVolumeMapper::COMPOSITE_BLEND)
+        out.push_back({"BlendMode",
+                       std::string("the blend mode ") + blend_name(m->GetBlendMode()) +
+                           " (vtkVolumeMapper::SetBlendMode)",
+                       "is not supported yet and is ignored: mvr composites front to back", {}});
+    if (m->GetCropping())
+        out.push_back({"Cropping", "cropping (vtkVolumeMapper::CroppingOn, SetCroppingRegionPlanes)", {}, {}});
+    if (m->GetNumberOfClippingPlanes() > 0)
+        out.push_back({"ClippingPlanes",
+                       "clipping planes (vtkAbstractMapper::AddClippingPlane, SetClippingPlanes: " +
+                           std::to_string(m->GetNumberOfClippingPlanes()) + ")",
+                       {}, {}});
+    if (m->GetMaskInput())
+        out.push_back({"MaskInput", "the mask of vtkGPUVolumeRayCastMapper::SetMaskInput",
+                       "is not supported and is ignored: use SetMaskInputData(port, mask)", {}});
+    if (m->GetUseJittering())
+        out.push_back({"UseJittering", "jittering (vtkGPUVolumeRayCastMapper::UseJitteringOn)", {}, {}});
+    if (m->GetLockSampleDistanceToInputSpacing())
+        out.push_back({"LockSampleDistanceToInputSpacing",
+                       "vtkGPUVolumeRayCastMapper::LockSampleDistanceToInputSpacingOn",
+                       "is not supported yet and is ignored: the step is SampleDistance", {}});
+    if (!m->GetAutoAdjustSampleDistances() && m->GetImageSampleDistance() != 1.0f)
+        out.push_back({"ImageSampleDistance",
+                       "an image sample distance of " + number(m->GetImageSampleDistance()) +
+                           " (vtkGPUVolumeRayCastMapper::SetImageSampleDistance)",
+                       "is not supported yet and is ignored: mvr casts a ray per pixel", {}});
+    if (m->GetRenderToImage())
+        out.push_back({"RenderToImage", "render to image (vtkGPUVolumeRayCastMapper::RenderToImageOn)", {}, {}});
+    if (m->GetUseDepthPass())
+        out.push_back({"UseDepthPass", "the depth pass (vtkGPUVolumeRayCastMapper::UseDepthPassOn)", {}, {}});
+    for (auto& u : out)
+        if (u.effect.empty()) u.effect = "is not supported yet and is ignored";
+    return out;
+}
+
+// The settings of a volume's property that mvr ignores, added to `found` with the port.
+void property_unsupported(vtkVolumeProperty* p, int port, std::vector<Unsupported>* found) {
+    auto add = [&](const std::string& key, const std::string& what, const std::string& effect) {
+        auto it = std::find_if(found->begin(), found->end(),
+                               [&](const Unsupported& u) { return u.key == key; });
+        if (it == found->end()) {
+            found->push_back({key, what, effect, {}});
+            it = std::prev(found->end());
+        }
+        it->ports.push_back(port);
+    };
+    const std::string ignored = "is not supported yet and is ignored";
+    if (p->GetShade(0)) add("Shade", "shading (vtkVolumeProperty::ShadeOn)", ignored);
+    if (p->GetTransferFunctionMode() == vtkVolumeProperty::TF_2D)
+        add("TransferFunction2D", "2D transfer functions (vtkVolumeProperty::SetTransferFunctionMode)",
+            ignored + ": the 1D colour and scalar opacity are used");
+    else if (p->HasGradientOpacity(0) && !p->GetDisableGradientOpacity(0))
+        add("GradientOpacity", "gradient opacity (vtkVolumeProperty::SetGradientOpacity)", ignored);
+}
+
+// One warning for each setting in `found` not warned about before (`warned` keeps the keys).
+void warn_unsupported(vtkObject* self, std::set<std::string>* warned,
+                      const std::vector<Unsupported>& found) {
+    for (const Unsupported& u : found) {
+        if (!warned->insert(u.key).second) continue;
+        std::string on;
+        if (!u.ports.empty()) {
+            on = u.ports.size() == 1 ? " on port " : " on ports ";
+            for (size_t i = 0; i < u.ports.size() && i < 8; ++i)
+                on += (i ? ", " : "") + std::to_string(u.ports[i]);
+            if (u.ports.size() > 8) on += " and " + std::to_string(u.ports.size() - 8) + " more";
+        }
+        vtkWarningWithObjectMacro(self, << u.what << on << " " << u.effect
+                                        << " (this warning is given once)");
+    }
+}
+
 }  // namespace
 
 struct vtkMvrSubspaceMapperInternals {
@@ -61,7 +165,7 @@ struct vtkMvrSubspaceMapperInternals {
     vtkSmartPointer<vtkTextureObject> texture;
     mvr::RenderStats stats;
     mvr::FrameBuffer frame;  // CPU backend: the image kept between frames
-    bool warned_blend = false;
+    std::set<std::string> warned;  // unsupported properties already warned about (keys)
     // GL backend: the renderer (textures, program cache) and the captured depth buffer.
     mvr::gl::GlRenderer gl;
     vtkSmartPointer<vtkTextureObject> depth;
@@ -201,10 +305,7 @@ void vtkMvrSubspaceMapper::Render(vtkRenderer* ren, vtkVolume* vol) {
 void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     auto& in = *this->Internals;
     vtkMultiVolume* multi = vtkMultiVolume::SafeDownCast(vol);
-    if (this->BlendMode != vtkVolumeMapper::COMPOSITE_BLEND && !in.warned_blend) {
-        vtkWarningMacro(<< "mvr renders composite blending only; blend mode ignored");
-        in.warned_blend = true;
-    }
+    std::vector<Unsupported> unsupported = mapper_unsupported(this);
 
     std::vector<mvr::RenderVolume> volumes;
     for (int port = 0; port < this->GetNumberOfInputPorts(); ++port) {
@@ -239,6 +340,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
             rv.mask = cm.mask;
         }
         vtkVolumeProperty* prop = pv->GetProperty();
+        property_unsupported(prop, port, &unsupported);
         rv.tf = mvr::vtkconv::tf_from_vtk(prop);
         rv.interpolation = prop->GetInterpolationType() == VTK_NEAREST_INTERPOLATION
                                ? mvr::Interpolation::Nearest
@@ -247,6 +349,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
         rv.preintegrated = in.preintegrated.count(port) > 0;
         volumes.push_back(std::move(rv));
     }
+    warn_unsupported(this, &in.warned, unsupported);
     // Drop grids no port uses any more.
     for (auto it = in.grids.begin(); it != in.grids.end();) {
         bool used = false;

@@ -27,9 +27,17 @@
  * renders on the host threads and draws the image (the default, which also counts samples).
  * Auto uses GL and falls back to the CPU, with one warning, where GL cannot hold the scene.
  * SampleDistance (world units) is the step.
- * AutoAdjustSampleDistances, cropping, clipping planes, shading, gradient opacity, blend modes
- * other than composite and multi-component data are not supported and are ignored (a warning
- * is logged once for the ones that change the picture).
+ *
+ * Not supported yet: blend modes other than composite, cropping, clipping planes, shading,
+ * gradient opacity, 2D transfer functions,
+ * VTK's SetMaskInput (use SetMaskInputData), jittering, LockSampleDistanceToInputSpacing, an
+ * ImageSampleDistance other than 1 (with AutoAdjustSampleDistances off), RenderToImage and
+ * the depth pass. Each one that is set gives one VTK warning naming it (and the ports whose
+ * vtkVolumeProperty sets it) at the first render that meets it, then none; the picture is
+ * drawn without it. AutoAdjustSampleDistances (on by default in VTK) is ignored without a
+ * word: mvr keeps SampleDistance and one ray per pixel. Multi-component data is an error.
+ * A gray transfer function (vtkVolumeProperty::SetColor(vtkPiecewiseFunction*)) is used as
+ * the colour with r = g = b.
  */
 #ifndef vtkMvrSubspaceMapper_h
 #define vtkMvrSubspaceMapper_h

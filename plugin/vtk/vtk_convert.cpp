@@ -128,7 +128,21 @@ vtkSmartPointer<vtkImageData> mask_to_vtk(const Grid& grid, const IndexBox& crop
 
 TransferFunction tf_from_vtk(vtkVolumeProperty* p, int samples, std::string* note) {
     TransferFunction tf;
-    vtkColorTransferFunction* ctf = p->GetRGBTransferFunction(0);
+    // A gray transfer function (SetColor(vtkPiecewiseFunction*): one colour channel) as the
+    // RGB function with r = g = b, its nodes' midpoints and sharpness kept. (With no colour
+    // set VTK has one channel too, and both defaults are the same black-to-white ramp.)
+    vtkSmartPointer<vtkColorTransferFunction> from_gray;
+    if (p->GetColorChannels(0) == 1) {
+        vtkPiecewiseFunction* gray = p->GetGrayTransferFunction(0);
+        from_gray = vtkSmartPointer<vtkColorTransferFunction>::New();
+        for (int i = 0; i < gray->GetSize(); ++i) {
+            double n[4];
+            gray->GetNodeValue(i, n);
+            from_gray->AddRGBPoint(n[0], n[1], n[1], n[1], n[2], n[3]);
+        }
+        from_gray->SetClamping(gray->GetClamping());
+    }
+    vtkColorTransferFunction* ctf = from_gray ? from_gray.Get() : p->GetRGBTransferFunction(0);
     vtkPiecewiseFunction* pwf = p->GetScalarOpacity(0);
     tf.unit_distance = p->GetScalarOpacityUnitDistance(0);
     bool linear = ctf->GetColorSpace() == VTK_CTF_RGB;

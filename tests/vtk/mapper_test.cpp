@@ -1,6 +1,9 @@
 // vtkMvrSubspaceMapper inside VTK: the same pixels as mvr's own render, as a drop-in for a
 // plain vtkVolume and for vtkMultiVolume, hidden by opaque geometry in front.
 #include <gtest/gtest.h>
+#include <vtkColorTransferFunction.h>
+
+#include <functional>
 #include <vtkActor.h>
 #include <vtkCallbackCommand.h>
 #include <vtkCamera.h>
@@ -18,7 +21,10 @@
 #include <vtkWindowToImageFilter.h>
 #include <vtkPointData.h>
 #include <vtkOutputWindow.h>
+#include <vtkPiecewiseFunction.h>
+#include <vtkPlane.h>
 
+#include "plugin/vtk/gl/gl_renderer.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
 #include "plugin/vtk/vtk_scene.h"
@@ -40,10 +46,13 @@ public:
     }
     void DisplayWarningText(const char* t) override {
         ++warnings;
+        texts.push_back(t);
         std::fprintf(stderr, "VTK warning: %s\n", t);
     }
+    void DisplayGenericWarningText(const char* t) override { DisplayWarningText(t); }
     int errors = 0, warnings = 0;
     std::string last;
+    std::vector<std::string> texts;  // the warnings
 };
 vtkStandardNewMacro(ErrorCounter);
 
@@ -125,6 +134,11 @@ protected:
     void SetUp() override {
         counter = vtkSmartPointer<ErrorCounter>::New();
         vtkOutputWindow::SetInstance(counter);
+        // Keeps one X connection open for the whole program: Xvfb resets when its last client
+        // leaves, and a window opened during the reset makes VTK abort (tests here open and
+        // close many windows in a row).
+        std::string why;
+        ASSERT_TRUE(gl::gl_context_available(&why)) << why;
     }
     void TearDown() override {
         EXPECT_EQ(counter->errors, 0) << "VTK logged errors, last: " << counter->last;
@@ -290,4 +304,151 @@ TEST_F(MapperTest, GeometryBehindShowsThroughTransparentParts) {
     const float white[3] = {1, 1, 1};
     ImageError e = image_error(w.grab(), over_background(premult, white));
     EXPECT_LE(e.max_abs, 1.01 / 255) << e.str();
+}
+
+namespace {
+
+// One setting the mapper does not implement yet, and what its warning must name.
+struct UnsupportedCase {
+    const char* what;
+    std::function<void(vtkMvrSubspaceMapper*, vtkVolume* first, vtkVolume* second)> set;
+    std::vector<std::string> named;  // substrings of the one warning
+};
+
+}  // namespace
+
+// Each unsupported VTK setting gives exactly one warning naming it (and the ports whose
+// property sets it), at the first render, none in the frames after; the defaults give none.
+TEST_F(MapperTest, UnsupportedSettingsWarnOnceEach) {
+    Scene s = cubes_scene(2, 16, -0.3, 48);
+    const std::vector<UnsupportedCase> cases = {
+        {"none", [](vtkMvrSubspaceMapper*, vtkVolume*, vtkVolume*) {}, {}},
+        {"shading on one volume",
+         [](vtkMvrSubspaceMapper*, vtkVolume*, vtkVolume* b) { b->GetProperty()->ShadeOn(); },
+         {"shading (vtkVolumeProperty::ShadeOn) on port 1 is not supported yet and is ignored"}},
+        {"shading on both",
+         [](vtkMvrSubspaceMapper*, vtkVolume* a, vtkVolume* b) {
+             a->GetProperty()->ShadeOn();
+             b->GetProperty()->ShadeOn();
+         },
+         {"ShadeOn) on ports 0, 1 is"}},
+        {"cropping", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) {
+             m->CroppingOn();
+             m->SetCroppingRegionPlanes(-100, 100, -100, 100, -100, 0);
+         },
+         {"cropping (vtkVolumeMapper::CroppingOn"}},
+        {"clipping plane", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) {
+             vtkNew<vtkPlane> p;
+             p->SetNormal(1, 0, 0);
+             m->AddClippingPlane(p);
+         },
+         {"clipping planes (vtkAbstractMapper::AddClippingPlane", ": 1)"}},
+        {"maximum intensity",
+         [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->SetBlendModeToMaximumIntensity(); },
+         {"blend mode maximum intensity (vtkVolumeMapper::SetBlendMode)", "composites"}},
+        {"additive", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->SetBlendModeToAdditive(); },
+         {"blend mode additive"}},
+        {"gradient opacity",
+         [](vtkMvrSubspaceMapper*, vtkVolume* a, vtkVolume*) {
+             vtkNew<vtkPiecewiseFunction> g;
+             g->AddPoint(0, 0);
+             g->AddPoint(50, 1);
+             a->GetProperty()->SetGradientOpacity(g);
+         },
+         {"gradient opacity (vtkVolumeProperty::SetGradientOpacity) on port 0 is"}},
+        {"2D transfer function",
+         [](vtkMvrSubspaceMapper*, vtkVolume* a, vtkVolume*) {
+             a->GetProperty()->SetTransferFunctionMode(vtkVolumeProperty::TF_2D);
+         },
+         {"2D transfer functions"}},
+        {"VTK's mask input",
+         [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) {
+             vtkNew<vtkImageData> mask;
+             mask->SetDimensions(2, 2, 2);
+             mask->AllocateScalars(VTK_UNSIGNED_CHAR, 1);
+             m->SetMaskInput(mask);
+         },
+         {"vtkGPUVolumeRayCastMapper::SetMaskInput", "SetMaskInputData"}},
+        {"jittering", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->UseJitteringOn(); },
+         {"jittering (vtkGPUVolumeRayCastMapper::UseJitteringOn)"}},
+        {"lock sample distance",
+         [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->LockSampleDistanceToInputSpacingOn(); },
+         {"LockSampleDistanceToInputSpacingOn"}},
+        {"image sample distance",
+         [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) {
+             m->AutoAdjustSampleDistancesOff();
+             m->SetImageSampleDistance(2);
+         },
+         {"image sample distance of 2", "SetImageSampleDistance"}},
+        {"render to image", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->RenderToImageOn(); },
+         {"RenderToImageOn"}},
+        {"depth pass", [](vtkMvrSubspaceMapper* m, vtkVolume*, vtkVolume*) { m->UseDepthPassOn(); },
+         {"UseDepthPassOn"}},
+    };
+    for (const UnsupportedCase& c : cases) {
+        Window w(48, 48);
+        auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+        auto parts = show_scene(w, s, mapper);
+        ASSERT_EQ(parts.volumes.size(), 2u);
+        c.set(mapper, parts.volumes[0], parts.volumes[1]);
+        counter->texts.clear();
+        for (int frame = 0; frame < 3; ++frame) w.grab();
+        if (c.named.empty()) {
+            EXPECT_TRUE(counter->texts.empty()) << c.what << ": " << counter->texts[0];
+            continue;
+        }
+        ASSERT_EQ(counter->texts.size(), 1u) << c.what << ": one warning in three frames";
+        const std::string& t = counter->texts[0];
+        EXPECT_NE(t.find("vtkMvrSubspaceMapper"), std::string::npos) << t;
+        for (const std::string& n : c.named) EXPECT_NE(t.find(n), std::string::npos) << c.what << ": " << t;
+    }
+    // Two settings: two warnings, then none.
+    Window w(48, 48);
+    auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+    auto parts = show_scene(w, s, mapper);
+    parts.volumes[0]->GetProperty()->ShadeOn();
+    mapper->CroppingOn();
+    counter->texts.clear();
+    w.grab();
+    EXPECT_EQ(counter->texts.size(), 2u);
+    mapper->SetBlendModeToMinimumIntensity();
+    w.grab();
+    w.grab();
+    ASSERT_EQ(counter->texts.size(), 3u) << "a third setting later: its own warning";
+    EXPECT_NE(counter->texts[2].find("minimum intensity"), std::string::npos) << counter->texts[2];
+}
+
+// A gray transfer function (SetColor(vtkPiecewiseFunction*)) colours like the RGB function
+// with r = g = b, not like VTK's default ramp.
+TEST_F(MapperTest, GrayTransferFunctionIsUsed) {
+    Scene s = cubes_scene(1, 24, 0, 64);
+    auto render_with = [&](const std::function<void(vtkVolumeProperty*)>& colour) {
+        Window w(64, 64);
+        auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+        auto parts = show_scene(w, s, mapper);
+        colour(parts.volumes[0]->GetProperty());
+        return w.grab();
+    };
+    double lo, hi;
+    s.plan.volumes[0].tf.range(&lo, &hi);
+    Image gray = render_with([&](vtkVolumeProperty* p) {
+        vtkNew<vtkPiecewiseFunction> g;
+        g->AddPoint(lo, 0.2);
+        g->AddPoint(hi, 0.6);
+        p->SetColor(0, g);
+    });
+    Image rgb = render_with([&](vtkVolumeProperty* p) {
+        vtkNew<vtkColorTransferFunction> c;
+        c->AddRGBPoint(lo, 0.2, 0.2, 0.2);
+        c->AddRGBPoint(hi, 0.6, 0.6, 0.6);
+        p->SetColor(0, c);
+    });
+    Image white = render_with([&](vtkVolumeProperty* p) {
+        vtkNew<vtkColorTransferFunction> c;
+        c->AddRGBPoint(lo, 1, 1, 1);
+        p->SetColor(0, c);
+    });
+    EXPECT_LE(image_error(gray, rgb).max_abs, 1.01 / 255);
+    EXPECT_GT(image_error(gray, white).max_abs, 0.1) << "the gray function is not ignored";
+    EXPECT_EQ(counter->warnings, 0);
 }
