@@ -322,7 +322,8 @@ TEST_F(GlTest, TenPorts) {
 
 // More distinct CT grids than texture units (40 here, llvmpipe has 32 units): their voxels
 // are packed into one texture with a border of one voxel each, and the picture is the CPU's,
-// for trilinear and nearest reads, one-voxel-thick grids, turned and overlapping grids.
+// for trilinear and nearest reads, one-voxel-thick grids, turned and overlapping grids, and
+// grids that several cropped volumes share.
 TEST_F(GlTest, ManyGridsArePackedIntoFewTextures) {
     std::vector<RenderVolume> vols;
     uint32_t seed = 12345;
@@ -348,6 +349,18 @@ TEST_F(GlTest, ManyGridsArePackedIntoFewTextures) {
         r.tf.opacity = {{0, 0.0}, {200, 0.6}};
         vols.push_back(r);
     }
+    // Two more volumes on grids already there, with crop boxes inside them: their grid's box
+    // is the union, packed once.
+    for (int i : {2, 9}) {
+        RenderVolume extra = vols[i];
+        extra.name += " part";
+        extra.crop.lo = {1, 2, 0};
+        extra.crop.hi = {3, 4, extra.grid->dims[2] - 1};
+        extra.transform = Mat4::translate({0.3, 0.2, 0.5});
+        extra.tf.color = {{0, 1, 0.1, 0.1}, {200, 0.1, 1, 0.2}};
+        vols.push_back(extra);
+    }
+    vols[2].crop.lo = {2, 0, 0};  // and the grid's own volume cropped too
     RenderSettings st;
     st.width = st.height = 96;
     st.sample_distance = 0.3;
