@@ -59,9 +59,22 @@ struct CachedMask {
 struct Unsupported {
     std::string key;   // once per key
     std::string what;  // the warning's subject: the property and its setter
-    std::string effect = "is not supported yet and is ignored";
+    std::string effect;
     std::vector<int> ports;  // the volumes' ports that set it (volume properties)
 };
+
+const char* const kIgnored = "is not supported yet and is ignored";
+
+// Adds the setting `key` to `found` (once), with the port that sets it (-1: the mapper's own).
+void add_unsupported(std::vector<Unsupported>* found, const std::string& key, const std::string& what,
+                     const std::string& effect = kIgnored, int port = -1) {
+    auto it = std::find_if(found->begin(), found->end(), [&](const Unsupported& u) { return u.key == key; });
+    if (it == found->end()) {
+        found->push_back({key, what, effect, {}});
+        it = std::prev(found->end());
+    }
+    if (port >= 0) it->ports.push_back(port);
+}
 
 const char* blend_name(int mode) {
     switch (mode) {
@@ -84,59 +97,50 @@ std::string number(double v) {
 // The mapper's own settings that change the picture and that mvr ignores.
 std::vector<Unsupported> mapper_unsupported(vtkMvrSubspaceMapper* m) {
     std::vector<Unsupported> out;
+    const std::string ignored = kIgnored;
     if (m->GetBlendMode() != vtkVolumeMapper::COMPOSITE_BLEND)
-        out.push_back({"BlendMode",
-                       std::string("the blend mode ") + blend_name(m->GetBlendMode()) +
-                           " (vtkVolumeMapper::SetBlendMode)",
-                       "is not supported yet and is ignored: mvr composites front to back", {}});
+        add_unsupported(&out, "BlendMode",
+                        std::string("the blend mode ") + blend_name(m->GetBlendMode()) +
+                            " (vtkVolumeMapper::SetBlendMode)",
+                        ignored + ": mvr composites front to back");
     if (m->GetCropping())
-        out.push_back({"Cropping", "cropping (vtkVolumeMapper::CroppingOn, SetCroppingRegionPlanes)", {}, {}});
+        add_unsupported(&out, "Cropping", "cropping (vtkVolumeMapper::CroppingOn, SetCroppingRegionPlanes)");
     if (m->GetNumberOfClippingPlanes() > 0)
-        out.push_back({"ClippingPlanes",
-                       "clipping planes (vtkAbstractMapper::AddClippingPlane, SetClippingPlanes: " +
-                           std::to_string(m->GetNumberOfClippingPlanes()) + ")",
-                       {}, {}});
+        add_unsupported(&out, "ClippingPlanes",
+                        "clipping planes (vtkAbstractMapper::AddClippingPlane, SetClippingPlanes: " +
+                            std::to_string(m->GetNumberOfClippingPlanes()) + ")");
     if (m->GetMaskInput())
-        out.push_back({"MaskInput", "the mask of vtkGPUVolumeRayCastMapper::SetMaskInput",
-                       "is not supported and is ignored: use SetMaskInputData(port, mask)", {}});
+        add_unsupported(&out, "MaskInput", "the mask of vtkGPUVolumeRayCastMapper::SetMaskInput",
+                        "is not supported and is ignored: use SetMaskInputData(port, mask)");
     if (m->GetUseJittering())
-        out.push_back({"UseJittering", "jittering (vtkGPUVolumeRayCastMapper::UseJitteringOn)", {}, {}});
+        add_unsupported(&out, "UseJittering", "jittering (vtkGPUVolumeRayCastMapper::UseJitteringOn)");
     if (m->GetLockSampleDistanceToInputSpacing())
-        out.push_back({"LockSampleDistanceToInputSpacing",
-                       "vtkGPUVolumeRayCastMapper::LockSampleDistanceToInputSpacingOn",
-                       "is not supported yet and is ignored: the step is SampleDistance", {}});
+        add_unsupported(&out, "LockSampleDistanceToInputSpacing",
+                        "vtkGPUVolumeRayCastMapper::LockSampleDistanceToInputSpacingOn",
+                        ignored + ": the step is SampleDistance");
     if (!m->GetAutoAdjustSampleDistances() && m->GetImageSampleDistance() != 1.0f)
-        out.push_back({"ImageSampleDistance",
-                       "an image sample distance of " + number(m->GetImageSampleDistance()) +
-                           " (vtkGPUVolumeRayCastMapper::SetImageSampleDistance)",
-                       "is not supported yet and is ignored: mvr casts a ray per pixel", {}});
+        add_unsupported(&out, "ImageSampleDistance",
+                        "an image sample distance of " + number(m->GetImageSampleDistance()) +
+                            " (vtkGPUVolumeRayCastMapper::SetImageSampleDistance)",
+                        ignored + ": mvr casts a ray per pixel");
     if (m->GetRenderToImage())
-        out.push_back({"RenderToImage", "render to image (vtkGPUVolumeRayCastMapper::RenderToImageOn)", {}, {}});
+        add_unsupported(&out, "RenderToImage", "render to image (vtkGPUVolumeRayCastMapper::RenderToImageOn)");
     if (m->GetUseDepthPass())
-        out.push_back({"UseDepthPass", "the depth pass (vtkGPUVolumeRayCastMapper::UseDepthPassOn)", {}, {}});
-    for (auto& u : out)
-        if (u.effect.empty()) u.effect = "is not supported yet and is ignored";
+        add_unsupported(&out, "UseDepthPass", "the depth pass (vtkGPUVolumeRayCastMapper::UseDepthPassOn)");
     return out;
 }
 
 // The settings of a volume's property that mvr ignores, added to `found` with the port.
 void property_unsupported(vtkVolumeProperty* p, int port, std::vector<Unsupported>* found) {
-    auto add = [&](const std::string& key, const std::string& what, const std::string& effect) {
-        auto it = std::find_if(found->begin(), found->end(),
-                               [&](const Unsupported& u) { return u.key == key; });
-        if (it == found->end()) {
-            found->push_back({key, what, effect, {}});
-            it = std::prev(found->end());
-        }
-        it->ports.push_back(port);
-    };
-    const std::string ignored = "is not supported yet and is ignored";
-    if (p->GetShade(0)) add("Shade", "shading (vtkVolumeProperty::ShadeOn)", ignored);
+    const std::string ignored = kIgnored;
+    if (p->GetShade(0)) add_unsupported(found, "Shade", "shading (vtkVolumeProperty::ShadeOn)", ignored, port);
     if (p->GetTransferFunctionMode() == vtkVolumeProperty::TF_2D)
-        add("TransferFunction2D", "2D transfer functions (vtkVolumeProperty::SetTransferFunctionMode)",
-            ignored + ": the 1D colour and scalar opacity are used");
+        add_unsupported(found, "TransferFunction2D",
+                        "2D transfer functions (vtkVolumeProperty::SetTransferFunctionMode)",
+                        ignored + ": the 1D colour and scalar opacity are used", port);
     else if (p->HasGradientOpacity(0) && !p->GetDisableGradientOpacity(0))
-        add("GradientOpacity", "gradient opacity (vtkVolumeProperty::SetGradientOpacity)", ignored);
+        add_unsupported(found, "GradientOpacity", "gradient opacity (vtkVolumeProperty::SetGradientOpacity)",
+                        ignored, port);
 }
 
 // One warning for each setting in `found` not warned about before (`warned` keeps the keys).

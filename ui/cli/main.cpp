@@ -139,6 +139,11 @@ Scene load(const Args& a, ProgressBar& bar) {
     return s;
 }
 
+// Where a backend asked for by name came from, for `backend: X (why)`.
+std::string requested_by(const std::string* option) {
+    return option ? "--backend " + *option : "the scene's render.backend";
+}
+
 int cmd_render(const Args& a) {
     const std::string* out = a.opt("-o");
     if (!out) fail("mvr render needs -o OUT.png");
@@ -157,7 +162,7 @@ int cmd_render(const Args& a) {
     const std::string backend = a.flag("--reference")
                                     ? "cpu"
                                     : cli::choose_backend(be ? *be : s.desc.backend, &note, &reason);
-    if (reason == "requested") reason = be ? "--backend " + *be : "the scene's render.backend";
+    if (reason == "requested") reason = requested_by(be);
     if (!note.empty()) std::fprintf(stderr, "mvr: %s\n", note.c_str());
     std::string used = backend;
     if (backend == "gl" && !gl::supports_integrator(s.plan.settings.integrator)) {
@@ -203,7 +208,7 @@ int cmd_plan(const Args& a) {
             backend = "none";
             reason = e.what();
         }
-        if (reason == "requested") reason = be ? "--backend " + *be : "the scene's render.backend";
+        if (reason == "requested") reason = requested_by(be);
         std::printf("backend: %s (%s)\n", backend.c_str(), reason.c_str());
     }
     // Which path the rays take, counted on one frame of the CPU backend at the plan's settings.

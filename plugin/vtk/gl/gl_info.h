@@ -1,8 +1,8 @@
 // What the OpenGL of this process is: the renderer, vendor and version strings of a context
 // made for the purpose, and whether the renderer is a software rasterizer (Mesa's llvmpipe,
 // softpipe or swrast and the like), where the GL backend runs on the CPU cores through an
-// emulated GPU and the CPU backend is faster (the atlas at 512x512 on 2 cores: 3.2 s a frame
-// on llvmpipe, 0.11 s on the CPU). `mvr render --backend auto` chooses by it.
+// emulated GPU and the CPU backend is faster (docs/gl_backend.md). `mvr render --backend
+// auto` chooses by it.
 #pragma once
 
 #include <string>
