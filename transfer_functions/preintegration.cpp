@@ -85,18 +85,23 @@ PreintegrationTable build_preintegration_table(const TransferFunction& tf, doubl
     pf.h = (t.hi - t.lo) / pf.cells;
     pf.P.assign(pf.cells + 1, 0.0);
     pf.Qr = pf.Qg = pf.Qb = pf.P;
-    double s_prev = capped_sigma(tf, t.lo, sigma_cap);
+    // Each fine cell's extinction integral in closed form, its opacity linear across it: an
+    // opacity reaching 1 at a node has a finite integral (mean_log_transmittance), where the
+    // trapezoid of the point values would take the capped extinction for half a cell.
+    // Cells with opacity 1 at both ends are opaque: sigma_cap.
+    double a_prev = std::clamp(tf.opacity_at(t.lo), 0.0, 1.0);
     Rgb c_prev = clamped_color(tf, t.lo);
     for (int i = 1; i <= pf.cells; ++i) {
         double s = t.lo + pf.h * i;
-        double sg = capped_sigma(tf, s, sigma_cap);
+        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
         Rgb c = clamped_color(tf, s);
-        double w = 0.5 * pf.h;
-        pf.P[i] = pf.P[i - 1] + w * (s_prev + sg);
-        pf.Qr[i] = pf.Qr[i - 1] + w * (s_prev * c_prev.r + sg * c.r);
-        pf.Qg[i] = pf.Qg[i - 1] + w * (s_prev * c_prev.g + sg * c.g);
-        pf.Qb[i] = pf.Qb[i - 1] + w * (s_prev * c_prev.b + sg * c.b);
-        s_prev = sg;
+        const double m = mean_log_transmittance(a_prev, a);
+        const double w = pf.h * (std::isfinite(m) ? std::min(sigma_cap, m / tf.unit_distance) : sigma_cap);
+        pf.P[i] = pf.P[i - 1] + w;
+        pf.Qr[i] = pf.Qr[i - 1] + w * 0.5 * (c_prev.r + c.r);
+        pf.Qg[i] = pf.Qg[i - 1] + w * 0.5 * (c_prev.g + c.g);
+        pf.Qb[i] = pf.Qb[i - 1] + w * 0.5 * (c_prev.b + c.b);
+        a_prev = a;
         c_prev = c;
     }
     t.prefix_cells = pf.cells;

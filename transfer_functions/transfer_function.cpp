@@ -98,4 +98,16 @@ void TransferFunction::validate(const std::string& source) const {
     }
 }
 
+double mean_log_transmittance(double a0, double a1) {
+    a0 = std::clamp(a0, 0.0, 1.0);
+    a1 = std::clamp(a1, 0.0, 1.0);
+    if (a0 >= 1.0 && a1 >= 1.0) return INFINITY;
+    const double d = a1 - a0;
+    // Where a changes little against 1 - a the midpoint is the mean to (d / v)^2 / 24, 4e-6
+    // relative here, at one logarithm instead of two.
+    if (std::abs(d) < 1e-2 * (1.0 - std::max(a0, a1))) return -std::log1p(-0.5 * (a0 + a1));
+    auto H = [](double v) { return v > 0 ? v * std::log(v) - v : 0.0; };
+    return (H(1.0 - a1) - H(1.0 - a0)) / d;
+}
+
 }  // namespace mvr

@@ -73,6 +73,12 @@ inline double extinctionFromOpacity(double a, double u) {
     return -std::log1p(-a) / u;
 }
 
+// The mean of -ln(1 - a) while a goes linearly from a0 to a1: the extinction times the unit
+// distance, averaged over a stretch along which the opacity is linear. Closed form,
+// (H(1 - a1) - H(1 - a0)) / (a1 - a0) with H(v) = v ln v - v, so it is finite when one end
+// is 1 (a rising linearly to 1 averages to 1); infinite only when both ends are 1.
+double mean_log_transmittance(double a0, double a1);
+
 // Front-to-back compositing of one sample (colour c, step opacity alpha) onto the
 // premultiplied accumulator (C, A):  C += (1 - A) alpha c,  A += (1 - A) alpha.
 template <typename T>

@@ -11,13 +11,14 @@
 #include "plugin/base/math.h"
 #include "plugin/core/grid.h"
 #include "plugin/core/raycaster.h"
+#include "plugin/core/tf_table.h"
 #include "transfer_functions/preintegration.h"
 
 namespace mvr::kernel {
 
 // Optical depth that stands for an opaque sample: exp(-kTauMax) is 0 in float, and the finite
 // value keeps colour weights (tau_v / sum tau) defined when a sample is fully opaque.
-constexpr float kTauMax = 1e4f;
+constexpr float kTauMax = static_cast<float>(kOpaqueDepth);
 
 // Transfer-function table over the TF's own point range (outside it the TF is constant, so
 // clamping the index is exact). Entry i holds six floats -- r, g | b, alpha | opacity, tau --
@@ -39,6 +40,11 @@ struct Lut {
     float alpha(int i) const { return e[i * kStride + 3]; }
     float opacity(int i) const { return e[i * kStride + 4]; }
     float tau(int i) const { return e[i * kStride + 5]; }
+    // The sampled TF these entries lay out, with the extinction integral that stiff samples
+    // (full-step optical depth >= tau_stiff: opacity >= kStiffOpacity) are integrated with.
+    TfTable table;
+    bool any_stiff = false;  // some entry is stiff; else no path looks for stiff samples
+    float alpha_stiff = 2, tau_stiff = INFINITY;  // the least full-step opacity / depth of a stiff entry
 };
 
 // A grid as the vector sampler reads it, derived once per frame (simd_grid), not at every
@@ -129,6 +135,18 @@ struct Slots {
 // position (clamped into the box), any voxel type: the adaptive integrator's point sampler.
 float sample_scalar(const VolumeSetup& v, float x, float y, float z);
 float sample_mask(const VolumeSetup& v, float x, float y, float z);
+
+// A stiff sample (its table entry's full-step optical depth >= Lut::tau_stiff, tf_table.h)
+// integrated over its segment: the scalars at the segment's two ends, linear in between, and
+// the exact extinction integral. q: the sample's index position (not clamped), s: the index
+// step per sample, len: its length; which: 0 a full step, 1 the volume's first sample (the
+// segment ends half a step after it), 2 the last (it begins half a step before), 3 both.
+// The mask, where the volume has one, scales the segment's opacity. Scalar code for every
+// path (rare: a ray is opaque after a few stiff samples).
+struct StiffOptics {
+    float tau = 0, alpha = 0, r = 0, g = 0, b = 0;
+};
+StiffOptics stiff_sample(const VolumeSetup& v, const float q[3], const float s[3], float len, int which);
 
 // Samples one run of one volume into the slots. Vector code where v.simd, else scalar.
 void sample_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode);

@@ -416,7 +416,7 @@ HWY_INLINE bool table_index(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
 template <ScalarType kType, bool kMask>
 HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
                             hn::Mask<DF> partial, bool need_tau, VF& cr, VF& cg, VF& cb, VF& alpha,
-                            VF& tau) {
+                            VF& tau, hn::Mask<DF>& stiff) {
     const DF df;
     const Lut& L = *v.lut;
     const VF one = hn::Set(df, 1.0f), zero = hn::Zero(df), vds = hn::Set(df, v.ds);
@@ -427,6 +427,9 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     VF op = zero;
     tau = zero;
     gather_quad(L.e.data(), idx, cr, cg, cb, alpha);
+    // Stiff samples (opacity >= kStiffOpacity: the full step's opacity from alpha_stiff on)
+    // are finished over their segments by the caller (finish_stiff).
+    stiff = L.any_stiff ? hn::And(valid, hn::Ge(alpha, hn::Set(df, L.alpha_stiff))) : hn::FirstN(df, 0);
     auto general = hn::And(hn::Or(hn::Lt(m, one), partial), valid);
     const bool need_general = !hn::AllFalse(df, general);
     if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
@@ -463,7 +466,7 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
 // stays opaque). The same sample as classify_at's, premultiplied. False when no lane has one.
 template <ScalarType kType>
 HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF> active, VF len,
-                            hn::Mask<DF> partial, VF& pr, VF& pg, VF& pb, VF& tau) {
+                            hn::Mask<DF> partial, VF& pr, VF& pg, VF& pb, VF& tau, hn::Mask<DF>& stiff) {
     const DF df;
     const Lut& L = *v.lut;
     const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
@@ -472,6 +475,7 @@ HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     VF m;
     if (!table_index<kType, false>(v, x, y, z, active, Lut::kPmStride, idx, valid, m)) return false;
     gather_quad(L.pm.data(), idx, pr, pg, pb, tau);
+    stiff = L.any_stiff ? hn::And(valid, hn::Ge(tau, hn::Set(df, L.tau_stiff))) : hn::FirstN(df, 0);
     const auto part = hn::And(partial, valid);
     if (!hn::AllFalse(df, part)) {
         const VF full = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
@@ -487,6 +491,38 @@ HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     tau = hn::IfThenElseZero(valid, tau);
     pr = hn::IfThenElseZero(valid, pr), pg = hn::IfThenElseZero(valid, pg), pb = hn::IfThenElseZero(valid, pb);
     return true;
+}
+
+// The lanes `stiff` of a vector of samples, integrated over their segments by the scalar code
+// (stiff_sample, kernel.h): q* their index positions before clamping, s* the index step per
+// sample, len their lengths, is_b / is_e the volume's first / last sample. Their colour,
+// opacity and optical depth replace those in cr .. tau; the other lanes keep theirs.
+HWY_NOINLINE void finish_stiff(const VolumeSetup& v, hn::Mask<DF> stiff, VF qx, VF qy, VF qz, VF sx, VF sy, VF sz,
+                               VF len, hn::Mask<DF> is_b, hn::Mask<DF> is_e, VF& cr, VF& cg, VF& cb, VF& alpha,
+                               VF& tau) {
+    const DF df;
+    const DI di;
+    constexpr size_t M = hn::MaxLanes(df);
+    HWY_ALIGN float a[11][M];
+    HWY_ALIGN int32_t w[3][M];
+    const VF in[11] = {qx, qy, qz, sx, sy, sz, len, cr, cg, cb, alpha};
+    for (int k = 0; k < 11; ++k) hn::Store(in[k], df, a[k]);
+    HWY_ALIGN float t[M];
+    hn::Store(tau, df, t);
+    hn::Store(hn::VecFromMask(di, hn::RebindMask(di, stiff)), di, w[0]);
+    hn::Store(hn::VecFromMask(di, hn::RebindMask(di, is_b)), di, w[1]);
+    hn::Store(hn::VecFromMask(di, hn::RebindMask(di, is_e)), di, w[2]);
+    const size_t N = hn::Lanes(df);
+    for (size_t l = 0; l < N; ++l) {
+        if (!w[0][l]) continue;
+        const float q[3] = {a[0][l], a[1][l], a[2][l]}, st[3] = {a[3][l], a[4][l], a[5][l]};
+        const StiffOptics o = stiff_sample(v, q, st, a[6][l], (w[1][l] ? 1 : 0) | (w[2][l] ? 2 : 0));
+        a[7][l] = o.r, a[8][l] = o.g, a[9][l] = o.b, a[10][l] = o.alpha;
+        t[l] = o.tau;
+    }
+    cr = hn::Load(df, a[7]), cg = hn::Load(df, a[8]), cb = hn::Load(df, a[9]);
+    alpha = hn::Load(df, a[10]);
+    tau = hn::Load(df, t);
 }
 
 // Classifies samples i .. i + lanes - 1 of a run (positions from the run start, no
@@ -511,8 +547,18 @@ HWY_INLINE bool classify(const VolumeSetup& v, const Run& run, const RunConsts& 
         len = hn::IfThenElse(lane, hn::Set(df, run.len_e), len);
         partial = hn::Or(partial, lane);
     }
-    return classify_at<kType, kMask>(v, x, y, z, hn::FirstN(df, static_cast<size_t>(lanes)), len, partial,
-                                     need_tau, cr, cg, cb, alpha, tau);
+    hn::Mask<DF> stiff;
+    if (!classify_at<kType, kMask>(v, x, y, z, hn::FirstN(df, static_cast<size_t>(lanes)), len, partial, need_tau,
+                                   cr, cg, cb, alpha, tau, stiff))
+        return false;
+    if (HWY_UNLIKELY(!hn::AllFalse(df, stiff))) {
+        auto lane_is = [&](int64_t k) {
+            return hn::RebindMask(df, hn::Eq(hn::Iota(di, i), hn::Set(di, static_cast<int32_t>(k))));
+        };
+        finish_stiff(v, stiff, hn::MulAdd(fi, c.sx, c.px), hn::MulAdd(fi, c.sy, c.py), hn::MulAdd(fi, c.sz, c.pz),
+                     c.sx, c.sy, c.sz, len, lane_is(c.first), lane_is(c.last), cr, cg, cb, alpha, tau);
+    }
+    return true;
 }
 
 // Pre-integrated classification (v.seg == 2, transfer_functions/preintegration.h): sample j
@@ -634,6 +680,13 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     corner(hn::Add(e00, hn::Set(di, n)), hn::Mul(fx, gy));
     corner(hn::Add(e00, hn::Set(di, n + 1)), hn::Mul(fx, fy));
     auto outside = hn::AndNot(inside, valid);
+    // Stiff segments (a mean extinction of an opacity >= kStiffOpacity, e.g. reaching 1):
+    // the scalar code integrates them as every integrator's stiff samples (tf_table.h).
+    auto stiff = hn::FirstN(df, 0);
+    if (v.lut->any_stiff) {
+        stiff = hn::And(valid, hn::Ge(tau, hn::Mul(hn::Set(df, v.lut->table.tau_stiff / v.ds), len)));
+        outside = hn::Or(outside, stiff);
+    }
     if (HWY_UNLIKELY(!hn::AllFalse(df, outside))) {
         // Segments reaching out of the TF's range: split by the scalar code.
         HWY_ALIGN float a_sf[hn::MaxLanes(df)], a_sb[hn::MaxLanes(df)], a_len[hn::MaxLanes(df)],
@@ -647,8 +700,18 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
         hn::Store(cb, df, a_b);
         hn::Store(tau, df, a_t);
         hn::Store(hn::VecFromMask(di, hn::RebindMask(di, outside)), di, a_o);
+        HWY_ALIGN int32_t a_s[hn::MaxLanes(df)];
+        hn::Store(hn::VecFromMask(di, hn::RebindMask(di, stiff)), di, a_s);
         for (int l = 0; l < N; ++l) {
             if (!a_o[l]) continue;
+            if (a_s[l]) {
+                // The table is over rescaled scalars, the TfTable over stored ones.
+                const StiffSegment o = stiff_segment(v.lut->table, (a_sf[l] - v.intercept) / v.slope,
+                                                     (a_sb[l] - v.intercept) / v.slope, a_len[l]);
+                a_r[l] = o.r, a_g[l] = o.g, a_b[l] = o.b;
+                a_t[l] = static_cast<float>(o.tau);
+                continue;
+            }
             SegmentOptics o = preintegrated_segment(T, a_sf[l], a_sb[l], a_len[l]);
             a_r[l] = static_cast<float>(o.r), a_g[l] = static_cast<float>(o.g), a_b[l] = static_cast<float>(o.b);
             a_t[l] = static_cast<float>(o.tau);
@@ -885,14 +948,30 @@ HWY_INLINE bool lane_sample(const VolumeSetup& v, const LaneRay& ray, VI vk, hn:
     const auto is_e = hn::RebindMask(df, hn::Eq(vk, ray.ke));
     const VF len = hn::IfThenElse(is_e, ray.le, hn::IfThenElse(is_b, ray.lb, hn::Set(df, v.ds)));
     alpha = zero;
+    hn::Mask<DF> stiff;
+    auto finish = [&](VF& cr, VF& cg, VF& cb, VF& al, VF& t) {
+        finish_stiff(v, stiff, hn::MulAdd(fk, ray.s[0], ray.p[0]), hn::MulAdd(fk, ray.s[1], ray.p[1]),
+                     hn::MulAdd(fk, ray.s[2], ray.p[2]), ray.s[0], ray.s[1], ray.s[2], len, is_b, is_e, cr, cg, cb,
+                     al, t);
+    };
     if constexpr (kMask) {
         VF cr, cg, cb;
-        if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau))
+        if (!classify_at<kType, kMask>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), true, cr, cg, cb, alpha, tau,
+                                       stiff))
             return false;
+        if (HWY_UNLIKELY(!hn::AllFalse(df, stiff))) finish(cr, cg, cb, alpha, tau);
         pr = hn::Mul(alpha, cr), pg = hn::Mul(alpha, cg), pb = hn::Mul(alpha, cb);
         tau = hn::IfThenElseZero(hn::Gt(alpha, zero), tau);
     } else {
-        if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau)) return false;
+        if (!classify_pm<kType>(v, x, y, z, lanes, len, hn::Or(is_b, is_e), pr, pg, pb, tau, stiff)) return false;
+        if (HWY_UNLIKELY(!hn::AllFalse(df, stiff))) {
+            VF cr = zero, cg = zero, cb = zero, al = zero, t = tau;
+            finish(cr, cg, cb, al, t);
+            pr = hn::IfThenElse(stiff, hn::Mul(al, cr), pr);
+            pg = hn::IfThenElse(stiff, hn::Mul(al, cg), pg);
+            pb = hn::IfThenElse(stiff, hn::Mul(al, cb), pb);
+            tau = t;
+        }
         if (need_alpha) alpha = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
     }
     return true;

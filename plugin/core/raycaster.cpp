@@ -284,6 +284,14 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
         if (k == run.ke) len = run.len_e, partial = true;
         const int j = run.slot0 + i;
         float alpha, tau = 0;
+        if (L.any_stiff && L.alpha(idx) >= L.alpha_stiff) {
+            const float q[3] = {std::fma(fi, sx, px), std::fma(fi, sy, py), std::fma(fi, sz, pz)};
+            const float st[3] = {sx, sy, sz};
+            StiffOptics o = stiff_sample(v, q, st, len, (k == run.kb ? 1 : 0) | (k == run.ke ? 2 : 0));
+            if (!(o.alpha > 0.0f)) continue;
+            add_to_slot(s, j, mode, o.alpha, o.tau, o.r, o.g, o.b);
+            continue;
+        }
         if (!partial && (!kMask || m >= 1.0f)) {
             alpha = L.alpha(idx);
             tau = L.tau(idx);
@@ -354,15 +362,29 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
                                                     sb * v.slope + v.intercept, len);
             tau = o.tau;
             cr = static_cast<float>(o.r), cg = static_cast<float>(o.g), cb = static_cast<float>(o.b);
+            if (L.any_stiff && tau >= L.table.tau_stiff * (len / ds)) {
+                // Stiff (kStiffOpacity): as every integrator's stiff samples (tf_table.h).
+                StiffSegment st = stiff_segment(L.table, sf, sb, len);
+                tau = st.tau;
+                cr = st.r, cg = st.g, cb = st.b;
+            }
         } else {
             const int i0 = static_cast<int>(std::clamp(sf * L.scale + L.bias, 0.0f, maxi));
             const int i1 = static_cast<int>(std::clamp(sb * L.scale + L.bias, 0.0f, maxi));
             const double t0 = L.tau(i0), t1 = L.tau(i1);  // optical depths of a full step
-            tau = 0.5 * (t0 + t1) * (len / ds);
-            const double w0 = t0 + t1 > 0 ? t0 / (t0 + t1) : 0.5, w1 = 1.0 - w0;
-            cr = static_cast<float>(w0 * L.r(i0) + w1 * L.r(i1));
-            cg = static_cast<float>(w0 * L.g(i0) + w1 * L.g(i1));
-            cb = static_cast<float>(w0 * L.b(i0) + w1 * L.b(i1));
+            if (L.any_stiff && (L.alpha(i0) >= L.alpha_stiff || L.alpha(i1) >= L.alpha_stiff)) {
+                // A stiff end (an opacity of 1 there makes the trapezoid opaque): the segment
+                // by the exact extinction integral, as the exponential rule's stiff samples.
+                StiffSegment o = stiff_segment(L.table, sf, sb, len);
+                tau = o.tau;
+                cr = o.r, cg = o.g, cb = o.b;
+            } else {
+                tau = 0.5 * (t0 + t1) * (len / ds);
+                const double w0 = t0 + t1 > 0 ? t0 / (t0 + t1) : 0.5, w1 = 1.0 - w0;
+                cr = static_cast<float>(w0 * L.r(i0) + w1 * L.r(i1));
+                cg = static_cast<float>(w0 * L.g(i0) + w1 * L.g(i1));
+                cb = static_cast<float>(w0 * L.b(i0) + w1 * L.b(i1));
+            }
         }
         if (kMask && m < 1.0f && tau > 0) {
             // Opacity times mask, as for one sample: through the segment's mean opacity per
@@ -442,6 +464,50 @@ float sample_mask(const VolumeSetup& v, float x, float y, float z) {
     return m * (1.0f / 255.0f);
 }
 
+StiffOptics stiff_sample(const VolumeSetup& v, const float q[3], const float s[3], float len, int which) {
+    StiffOptics o;
+    if (!(len > 0.0f)) return o;
+    const double r = len / v.ds;
+    double f = which == 1 ? 0.5 - r : -0.5;
+    double b = which == 2 ? r - 0.5 : 0.5;
+    if (which == 3) {
+        // The volume's only sample: its segment is the ray's stretch inside the index box.
+        for (int a = 0; a < 3; ++a) {
+            if (!(std::abs(s[a]) > 0)) continue;
+            double t0 = (v.lo[a] - q[a]) / s[a], t1 = (v.hi[a] - q[a]) / s[a];
+            if (t0 > t1) std::swap(t0, t1);
+            f = std::max(f, t0), b = std::min(b, t1);
+        }
+        if (!(b > f)) f = -0.5 * r, b = 0.5 * r;
+    }
+    auto at = [&](double off) {
+        return static_cast<double>(sample_scalar(v, static_cast<float>(q[0] + off * s[0]),
+                                                 static_cast<float>(q[1] + off * s[1]),
+                                                 static_cast<float>(q[2] + off * s[2])));
+    };
+    double sf = at(f), sb = at(b);
+    if (sf != sf) sf = sb;  // NaN voxels are no data: use the other end
+    if (sb != sb) sb = sf;
+    if (sf != sf) sf = sb = at(0.0);
+    if (sf != sf) return o;
+    StiffSegment seg = stiff_segment(v.lut->table, sf, sb, len);
+    double tau = seg.tau;
+    if (v.mask) {
+        const float m = sample_mask(v, q[0], q[1], q[2]);
+        if (!(m > 0.0f)) return o;
+        if (m < 1.0f && tau > 0) {
+            // Opacity times mask, through the segment's mean opacity per unit distance.
+            const double u = 1.0 / v.inv_unit;
+            const double a = std::min(-std::expm1(-tau * u / len) * m, 1.0 - 1e-16);
+            tau = -std::log1p(-a) * len / u;
+        }
+    }
+    o.tau = static_cast<float>(std::min<double>(kTauMax, tau));
+    o.alpha = static_cast<float>(-std::expm1(-tau));
+    o.r = seg.r, o.g = seg.g, o.b = seg.b;
+    return o;
+}
+
 int composite_scalar(Slots& s, int n, RayAcc& acc, OverlapMode mode) {
     int done = -1;
     for (int j = 0; j < n; ++j) {
@@ -507,36 +573,32 @@ inline double segment_length(int64_t k, double ds, double t0, double t1) {
 // mask read (a masked volume's packets classify from the entries and the mask).
 Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n, bool premultiplied) {
     Lut L;
-    double lo, hi;
-    tf.range(&lo, &hi);
-    if (!(hi > lo)) n = 1;
-    L.n = std::max(1, n);
+    L.table = sample_tf_table(tf, g.rescale_slope, g.rescale_intercept, ds, n);
+    const TfTable& t = L.table;
+    L.n = t.n;
+    for (int i = 0; i < t.n; ++i) {
+        if (!(t.opacity[i] >= kStiffOpacity)) continue;
+        L.any_stiff = true;
+        L.alpha_stiff = std::min(L.alpha_stiff, t.alpha[i]);
+        L.tau_stiff = std::min(L.tau_stiff, t.tau[i]);
+    }
     // Padded by one entry of zeros: vector code may read a whole vector of pairs.
     L.e.assign(static_cast<size_t>(L.n + 1) * Lut::kStride, 0.0f);
     if (premultiplied) L.pm.assign(static_cast<size_t>(L.n + 1) * Lut::kPmStride, 0.0f);
     for (int i = 0; i < L.n; ++i) {
-        double s = L.n == 1 ? lo : lo + (hi - lo) * i / (L.n - 1);
-        Rgb c = tf.color_at(s);
-        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
-        double alpha = alphaFromOpacity(a, ds, tf.unit_distance);
-        double tau = a >= 1.0 ? kTauMax
-                              : std::min<double>(kTauMax, -(ds / tf.unit_distance) * std::log1p(-a));
         float* e = &L.e[static_cast<size_t>(i) * Lut::kStride];
-        e[0] = static_cast<float>(std::clamp(c.r, 0.0, 1.0));
-        e[1] = static_cast<float>(std::clamp(c.g, 0.0, 1.0));
-        e[2] = static_cast<float>(std::clamp(c.b, 0.0, 1.0));
-        e[3] = static_cast<float>(alpha);
-        e[4] = static_cast<float>(a);
-        e[5] = static_cast<float>(tau);
+        e[0] = t.r[i], e[1] = t.g[i], e[2] = t.b[i];
+        e[3] = t.alpha[i];
+        e[4] = static_cast<float>(t.opacity[i]);
+        e[5] = t.tau[i];
         if (!premultiplied) continue;
         float* q = &L.pm[static_cast<size_t>(i) * Lut::kPmStride];
         for (int c = 0; c < 3; ++c) q[c] = e[3] * e[c];
         q[3] = e[5];
     }
     if (L.n > 1) {
-        double k = (L.n - 1) / (hi - lo);
-        L.scale = static_cast<float>(g.rescale_slope * k);
-        L.bias = static_cast<float>((g.rescale_intercept - lo) * k + 0.5);
+        L.scale = static_cast<float>(t.k);
+        L.bias = static_cast<float>(t.k0 + 0.5);
     }
     return L;
 }
@@ -2325,12 +2387,25 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
         const RenderVolume* v;
         Mat4 w2i;
         double lo[3], hi[3];
+        std::shared_ptr<const TfTable> stiff, decide;
     };
     std::vector<RefVol> rv;
     for (const auto& v : volumes) {
         if (v.crop.empty()) continue;
         RefVol r;
         r.v = &v;
+        // Stiff samples (tf_table.h) are integrated over their segments here too, from a
+        // 16x finer table than the renderer's (the reference's error stays below its own).
+        // Which samples are stiff is decided as the renderer decides it, by the nearest
+        // entry of a table of its size: the two rules differ by the step's discretisation
+        // error, so a sample on the other side of the threshold would be a difference of
+        // rules, not of precision.
+        if (v.tf.max_opacity(-INFINITY, INFINITY) >= kStiffOpacity) {
+            r.stiff = std::make_shared<const TfTable>(sample_tf_table(
+                v.tf, v.grid->rescale_slope, v.grid->rescale_intercept, ds, 16 * std::max(1, st.lut_size)));
+            r.decide = std::make_shared<const TfTable>(sample_tf_table(
+                v.tf, v.grid->rescale_slope, v.grid->rescale_intercept, ds, std::max(1, st.lut_size)));
+        }
         bool ok = true;
         r.w2i = inverse(v.index_to_world(), &ok);
         if (!ok) fail("render: volume \"" + v.name + "\" has a singular transform");
@@ -2373,6 +2448,7 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
                             [&](int a, int b, int c) { return g.stored(g.index(a, b, c)); },
                             g.dims.data(), p, lin);
                         if (std::isnan(s)) continue;
+                        const double stored = s;
                         s = s * g.rescale_slope + g.rescale_intercept;
                         double m = 1;
                         if (v.mask) {
@@ -2389,8 +2465,34 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
                         }
                         double a = std::clamp(v.tf.opacity_at(s), 0.0, 1.0) * std::min(m, 1.0);
                         double alpha = alphaFromOpacity(a, len, v.tf.unit_distance);
+                        double stiff_tau = -1;
+                        Rgb stiff_c;
+                        if (rv[i].stiff && rv[i].decide->nearest_opacity(stored) >= kStiffOpacity && len > 0) {
+                            // The segment's ends (its part inside the volume), linear between.
+                            const double t = static_cast<double>(k) * ds;
+                            const double tf0 = std::max(iv[i].t_in, t - 0.5 * ds), tb0 = std::min(iv[i].t_out, t + 0.5 * ds);
+                            auto at = [&](double tt) {
+                                Vec3 q = rv[i].w2i.point(ray.origin + ray.dir * tt);
+                                for (int a2 = 0; a2 < 3; ++a2) q[a2] = std::clamp(q[a2], rv[i].lo[a2], rv[i].hi[a2]);
+                                return ref_sample([&](int a1, int b1, int c1) { return g.stored(g.index(a1, b1, c1)); },
+                                                  g.dims.data(), q, lin);
+                            };
+                            double sf = at(tf0), sb = at(tb0);
+                            if (sf != sf) sf = sb;
+                            if (sb != sb) sb = sf;
+                            StiffSegment o = stiff_segment(*rv[i].stiff, sf, sb, len);
+                            double tau = o.tau;
+                            if (m < 1.0 && tau > 0) {
+                                const double u = v.tf.unit_distance;
+                                const double am = std::min(-std::expm1(-tau * u / len) * m, 1.0 - 1e-16);
+                                tau = -std::log1p(-am) * len / u;
+                            }
+                            stiff_tau = std::min<double>(kTauMax, tau);
+                            alpha = -std::expm1(-stiff_tau);
+                            stiff_c = {o.r, o.g, o.b};
+                        }
                         if (!(alpha > 0)) continue;
-                        Rgb c = v.tf.color_at(s);
+                        Rgb c = stiff_tau >= 0 ? stiff_c : v.tf.color_at(s);
                         c.r = std::clamp(c.r, 0.0, 1.0);
                         c.g = std::clamp(c.g, 0.0, 1.0);
                         c.b = std::clamp(c.b, 0.0, 1.0);
@@ -2398,8 +2500,8 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
                         if (st.overlap == OverlapMode::Sequential) {
                             compositeFrontToBack(q[0], q[1], q[2], q[3], c.r, c.g, c.b, alpha);
                         } else {
-                            double w = st.overlap == OverlapMode::Weighted
-                                           ? alpha
+                            double w = st.overlap == OverlapMode::Weighted ? alpha
+                                       : stiff_tau >= 0                         ? stiff_tau
                                            : (a >= 1.0 ? double(kTauMax)
                                                        : std::min<double>(kTauMax, -(len / v.tf.unit_distance) * std::log1p(-a)));
                             sr += w * c.r;

@@ -335,7 +335,9 @@ TEST_F(GlTest, TilesRunTheProgramOfTheVolumesTheyCanSee) {
     moved.position = moved.position + Vec3{3, -2, 1};
     Image gl2 = r.render_image(context(), s.plan.volumes, moved, s.plan.settings);
     expect_close(gl2, render_cpu(s.plan.volumes, moved, s.plan.settings), {5e-6, 5e-4}, "camera moved");
-    s.plan.volumes[0].tf.opacity = {{0, 0.0}, {1, 0.5}};
+    // (Still reaching kStiffOpacity, as the cubes' ramp: an edit across 0.75 switches
+    // program, tests/gl/program_test.cpp.)
+    s.plan.volumes[0].tf.opacity = {{0, 0.0}, {1, 0.9}};
     Image gl3 = r.render_image(context(), s.plan.volumes, s.camera, s.plan.settings);
     expect_close(gl3, render_cpu(s.plan.volumes, s.camera, s.plan.settings), {5e-6, 5e-4}, "TF edited");
     EXPECT_EQ(c.subset_compiles, built);

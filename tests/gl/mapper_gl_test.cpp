@@ -295,7 +295,7 @@ TEST_F(GlTest, VolumePropertyEditDoesNotRecompile) {
     for (int i = 0; i < pwf->GetSize(); ++i) {
         double n[4];
         pwf->GetNodeValue(i, n);
-        n[1] = std::min(1.0, n[1] * 4);
+        n[1] = std::min(0.7, n[1] * 4);  // below kStiffOpacity (0.75): no other program
         pwf->SetNodeValue(i, n);
     }
     Image after = grab(v.win);

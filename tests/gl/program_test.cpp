@@ -276,11 +276,12 @@ TEST_F(GlTest, TransferFunctionEditUpdatesTablesNotThePrograms) {
     const gl::GlCounters c0 = r.counters();
     EXPECT_EQ(c0.compiles, 1);
     EXPECT_EQ(c0.table_uploads, 1);
-    // Edit bone's TF: more opaque, another colour, another range.
+    // Edit bone's TF: more opaque, another colour, another range (below kStiffOpacity, 0.75:
+    // an edit across it switches program, checked at the end).
     TransferFunction& tf = vols[1].tf;
-    for (auto& o : tf.opacity) o.a = std::min(1.0, o.a * 3);
+    for (auto& o : tf.opacity) o.a = std::min(0.7, o.a * 3);
     for (auto& c : tf.color) c.g = 0.2;
-    tf.opacity.push_back({tf.opacity.back().x + 500, 0.9});
+    tf.opacity.push_back({tf.opacity.back().x + 500, 0.7});
     Image after = r.render_image(context(), vols, s.camera, s.plan.settings);
     EXPECT_EQ(r.counters().compiles, c0.compiles) << "a TF edit recompiled";
     EXPECT_EQ(r.counters().table_uploads, c0.table_uploads + 1);
@@ -300,6 +301,22 @@ TEST_F(GlTest, TransferFunctionEditUpdatesTablesNotThePrograms) {
     EXPECT_EQ(r.counters().compiles, c0.compiles);
     EXPECT_EQ(r.counters().table_uploads, c0.table_uploads + 2);
     EXPECT_LE(image_error(far, render_cpu(vols, s.camera, st)).max_abs, 1e-2);
+    // Opacity reaching 1 (tf_table.h: stiff samples): the program with the stiff branch for
+    // bone, built once; edits on that side build nothing; back below finds the first program.
+    tf.opacity.back().a = 1.0;
+    Image stiff = r.render_image(context(), vols, s.camera, s.plan.settings);
+    EXPECT_EQ(r.counters().compiles, c0.compiles + 1) << "the stiff branch is compiled in";
+    EXPECT_NE(r.plan().str().find("stiff samples"), std::string::npos) << r.plan().str();
+    EXPECT_LE(image_error(stiff, render_cpu(vols, s.camera, s.plan.settings)).max_abs, 1e-2);
+    tf.opacity.back().a = 0.95;
+    r.render_image(context(), vols, s.camera, s.plan.settings);
+    EXPECT_EQ(r.counters().compiles, c0.compiles + 1) << "an edit on the stiff side recompiled";
+    tf.opacity.back().a = 0.7;
+    const int hits = r.counters().cache_hits;
+    r.render_image(context(), vols, s.camera, s.plan.settings);
+    EXPECT_EQ(r.counters().compiles, c0.compiles + 1);
+    EXPECT_EQ(r.counters().cache_hits, hits + 1) << "back below 0.75: the first program, from the cache";
+    EXPECT_EQ(r.plan().str().find("stiff samples"), std::string::npos) << "no stiff code without a stiff TF";
 }
 
 TEST_F(GlTest, CameraAndTransformsAreUniforms) {

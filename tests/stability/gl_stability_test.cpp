@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdlib>
 
+#include "plugin/vtk/gl/gl_renderer.h"
 #include "tests/gl/gl_testing.h"
 #include "ui/scene/stability.h"
 
@@ -14,7 +15,13 @@ using namespace mvr;
 
 namespace {
 
-std::vector<StabilityCase> suite() { return stability_suite(std::getenv("MVR_GL_STABILITY_QUICK") != nullptr); }
+// The cases of the integrators the GL backend has (trapezoid and adaptive are CPU only).
+std::vector<StabilityCase> suite() {
+    std::vector<StabilityCase> out;
+    for (auto& c : stability_suite(std::getenv("MVR_GL_STABILITY_QUICK") != nullptr))
+        if (gl::supports_integrator(c.settings.integrator)) out.push_back(std::move(c));
+    return out;
+}
 
 std::vector<std::string> case_names() {
     std::vector<std::string> out;

@@ -28,7 +28,12 @@ bool check_cases_gl(const std::vector<StabilityCase>& cases, std::vector<CheckRe
         return false;
     }
     gl::GlRenderer renderer;
+    int cpu_only = 0;
     for (const auto& c : cases) {
+        if (!gl::supports_integrator(c.settings.integrator)) {
+            ++cpu_only;  // trapezoid and adaptive: the CPU rows stand for them
+            continue;
+        }
         CheckResult r;
         r.name = c.name;
         r.backend = "gl";
@@ -62,6 +67,9 @@ bool check_cases_gl(const std::vector<StabilityCase>& cases, std::vector<CheckRe
         out.push_back(r);
     }
     renderer.release(win);
+    if (cpu_only > 0)
+        std::fprintf(stderr, "mvr check: %d case(s) of CPU-only integrators (trapezoid, adaptive) not run on GL\n",
+                     cpu_only);
     return true;
 }
 

@@ -93,7 +93,104 @@ StabilityCase slab(const std::string& name, double a, double ds, Vec3 spacing, d
     return c;
 }
 
+// Opacity reaching 1 (most CT presets end there; issue 21): a slab along z whose scalar ramps
+// linearly 0 .. 1000 over its depth L, with a TF whose opacity per unit distance reaches 1.
+// The extinction -ln(1 - a) / u is then infinite at a point but integrable: over a stretch
+// along which a rises linearly from 0 to 1 its integral is the stretch's length / u. Each
+// case is made for one integrator and one step; `aligned` puts samples exactly on the slab's
+// faces and its middle (where a = 1), otherwise they sit 0.37 steps off them.
+enum class OpacityOneKind { Face, Interior, Stretch };
+
+StabilityCase opacity_one(OpacityOneKind kind, double ds, double unit, bool aligned, Integrator integrator) {
+    const double spacing = 0.05;
+    const double L = kind == OpacityOneKind::Stretch ? 2.0 : 1.0;  // mm
+    const int nz = static_cast<int>(std::lround(L / spacing)) + 1;
+    StabilityCase c;
+    char ds_name[32];
+    std::snprintf(ds_name, sizeof ds_name, "%g", ds);
+    for (char* q = ds_name; *q; ++q)
+        if (*q == '.') *q = 'p';
+    const char* kname = kind == OpacityOneKind::Face ? "face" : kind == OpacityOneKind::Interior ? "interior" : "stretch";
+    c.name = std::string("opacity1_") + kname + "_ds" + ds_name + (unit != 1.0 ? "_u0p5" : "") +
+             (aligned ? "_aligned_" : "_offgrid_") + integrator_name(integrator);
+    auto g = grid({8, 8, nz}, {spacing, spacing, spacing}, ScalarType::Float32,
+                  [&](int, int, int k) { return 1000.0 * k / (nz - 1); });
+    TransferFunction tf;
+    tf.unit_distance = unit;
+    const Rgb red{1, 0.2, 0.1}, blue{0.1, 0.3, 1};
+    Rgb expect_c{1, 1, 1};
+    double T = 0, C_front = 0;
+    switch (kind) {
+        case OpacityOneKind::Face:
+            // a = s / 1000: reaches 1 on the back face. tau = L / u.
+            tf.color = {{0, 1, 1, 1}, {1000, 1, 1, 1}};
+            tf.opacity = {{0, 0}, {1000, 1}};
+            T = std::exp(-L / unit);
+            c.expectation = "closed form: a rises linearly to 1 at the back face; T = exp(-L/u)";
+            break;
+        case OpacityOneKind::Interior:
+            // A tent: a = 1 at s = 500 (the slab's middle), 0 at both faces. tau = L / u.
+            tf.color = {{0, 1, 1, 1}, {1000, 1, 1, 1}};
+            tf.opacity = {{0, 0}, {500, 1}, {1000, 0}};
+            T = std::exp(-L / unit);
+            c.expectation = "closed form: a tent reaching 1 in the middle; T = exp(-L/u)";
+            break;
+        case OpacityOneKind::Stretch:
+            // a rises to 1 over the front half (red), stays 1 over the back half (blue):
+            // opaque, premultiplied colour (1 - e^-tau) red + e^-tau blue, tau = (L/2) / u.
+            tf.color = {{0, red.r, red.g, red.b}, {500, red.r, red.g, red.b}, {500, blue.r, blue.g, blue.b},
+                        {1000, blue.r, blue.g, blue.b}};
+            tf.opacity = {{0, 0}, {500, 1}, {1000, 1}};
+            C_front = -std::expm1(-0.5 * L / unit);
+            c.expectation = "closed form: a reaches 1 halfway and stays 1; colour (1 - e^-tau) red + e^-tau blue";
+            break;
+    }
+    c.volumes = {volume(g, tf)};
+    // The camera looks down +z; its distance to the front face is a whole number of steps
+    // (aligned) or that plus 0.37 steps.
+    const Vec3 focus{3.5 * spacing, 3.5 * spacing, 0.5 * L};
+    c.camera = parallel(focus, {0, 0, 1}, {0, 1, 0}, 2 * spacing);
+    const double d0 = 1e4 * 2 * spacing + 1e4 - 0.5 * L;  // camera to the front face (parallel())
+    const double shift = std::ceil(d0 / ds) * ds - d0 + (aligned ? 0.0 : 0.37 * ds);
+    c.camera.position.z -= shift;
+    c.settings = settings(8, ds);
+    c.settings.integrator = integrator;
+    if (kind == OpacityOneKind::Stretch) {
+        c.closed_form = [=]() {
+            Image im(8, 8);
+            for (size_t p = 0; p < im.pixel_count(); ++p) {
+                float* q = &im.rgba[p * 4];
+                q[0] = static_cast<float>(C_front * red.r + (1 - C_front) * blue.r);
+                q[1] = static_cast<float>(C_front * red.g + (1 - C_front) * blue.g);
+                q[2] = static_cast<float>(C_front * red.b + (1 - C_front) * blue.b);
+                q[3] = 1.0f;
+            }
+            return im;
+        };
+    } else {
+        c.closed_form = uniform(8, expect_c, T);
+    }
+    // Half an 8-bit level: 1 - e^-1 must come out as 161 of 255 at every step. The tent at
+    // the coarsest step (5 samples a flank, the flanks' non-stiff samples by the midpoint or
+    // trapezoid rule) is allowed one level.
+    c.tolerance = (kind == OpacityOneKind::Interior && ds >= 0.1 ? 1.0 : 0.5) / 255;
+    return c;
+}
+
 }  // namespace
+
+std::vector<StabilityCase> opacity_one_cases() {
+    std::vector<StabilityCase> out;
+    for (Integrator in : {Integrator::Exponential, Integrator::Trapezoid, Integrator::Preintegrated,
+                          Integrator::Adaptive})
+        for (OpacityOneKind kind : {OpacityOneKind::Face, OpacityOneKind::Interior, OpacityOneKind::Stretch})
+            for (double ds : {0.01, 0.025, 0.05, 0.1})
+                for (bool aligned : {true, false}) {
+                    out.push_back(opacity_one(kind, ds, 1.0, aligned, in));
+                    if (kind == OpacityOneKind::Face && aligned) out.push_back(opacity_one(kind, ds, 0.5, aligned, in));
+                }
+    return out;
+}
 
 std::vector<StabilityCase> stability_suite(bool quick) {
     std::vector<StabilityCase> out;
@@ -344,6 +441,7 @@ std::vector<StabilityCase> stability_suite(bool quick) {
         c.tolerance = 1e-6;
         out.push_back(c);
     }
+    for (auto& c : opacity_one_cases()) out.push_back(std::move(c));
     return out;
 }
 

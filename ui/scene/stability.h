@@ -26,6 +26,11 @@ struct StabilityCase {
     bool check_order_independence = false;
 };
 
+// Transfer functions whose opacity reaches 1 (at a face, at an interior point, over a long
+// stretch), for every integrator, at several steps and unit distances, with samples on and
+// off the singular points: each against its closed form. Part of stability_suite.
+std::vector<StabilityCase> opacity_one_cases();
+
 // All cases; `quick` shrinks the slow ones (CI).
 std::vector<StabilityCase> stability_suite(bool quick = false);
 

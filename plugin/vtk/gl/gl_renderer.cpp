@@ -1,5 +1,7 @@
 #include "plugin/vtk/gl/gl_renderer.h"
 
+#include "plugin/core/tf_table.h"
+
 #include <vtkOpenGLBufferObject.h>
 #include <vtkOpenGLFramebufferObject.h>
 #include <vtkOpenGLQuadHelper.h>
@@ -14,6 +16,7 @@
 #include <vtk_glew.h>  // before any other GL header
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -59,50 +62,88 @@ namespace {
 constexpr int kMaxSubsetPrograms = 16;
 constexpr int kSubsetCompilesPerDraw = 2;
 
-// Optical depth that stands for an opaque sample (the CPU backend's kTauMax).
-constexpr double kTauMax = 1e4;
+// Optical depth that stands for an opaque sample (tf_table.h, as the CPU backend's).
+constexpr double kTauMax = kOpaqueDepth;
 
-// A volume's transfer-function table, built exactly like the CPU backend's (raycaster.cpp
-// build_lut): n entries over the TF's point range, entry = stored * scale + bias truncated
-// and clamped. `main` holds r, g, b and the opacity of a full step ds; `aux` the opacity per
-// unit distance and the optical depth of a full step.
+// A volume's transfer-function table, laid out from the one every backend samples
+// (sample_tf_table, plugin/core/tf_table.h): n entries over the TF's point range, entry =
+// stored * scale + bias truncated and clamped. `main` holds r, g, b and the opacity of a
+// full step ds; `aux` the opacity per unit distance and the optical depth of a full step;
+// `prefix` the extinction integral for stiff samples (P as a float pair, opaque cells, a).
 struct Table {
     int n = 1;
     float scale = 0, bias = 0.5f;
     // 4 floats per entry: main (r, g, b, alpha of ds), aux (a per u, tau of ds, 0, 0) and
     // depth (r, g, b, tau of ds): a volume without a mask reads only the depth row.
-    std::vector<float> main, aux, depth;
+    std::vector<float> main, aux, depth, prefix;
+    // Per node, for a stiff segment's entry into an opaque stretch without a search: the first
+    // opaque cell at or after it (x; n: none) and the top of the last one at or before it
+    // (y; -1: none); cell j (nodes j, j + 1) is opaque when a = 1 at both.
+    std::vector<float> opaque_near;
+    // Per node the colour-weighted integral Q (r, g, b) of the finite cells: a stiff
+    // segment's colour dQ / dP.
+    std::vector<float> qprefix;
+    // Stiff entries (opacity >= kStiffOpacity): the least full-step opacity and depth among
+    // them; a volume with none gets no stiff code.
+    bool stiff = false;
+    float alpha_stiff = 2, tau_stiff = 1e30f;
+    float k = 0, k0 = 0;  // stored -> table coordinate
+    // The rows in texture order: main, aux, depth, prefix, opaque neighbours, colour prefix.
+    static constexpr int kRows = 6;
+    std::array<const std::vector<float>*, kRows> rows() const {
+        return {&main, &aux, &depth, &prefix, &opaque_near, &qprefix};
+    }
 };
 
 Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
+    const TfTable s = sample_tf_table(tf, g.rescale_slope, g.rescale_intercept, ds, n);
     Table t;
-    double lo, hi;
-    tf.range(&lo, &hi);
-    if (!(hi > lo)) n = 1;
-    t.n = std::max(1, n);
+    t.n = s.n;
     t.main.resize(static_cast<size_t>(t.n) * 4);
     t.aux.assign(static_cast<size_t>(t.n) * 4, 0.0f);
     t.depth.resize(static_cast<size_t>(t.n) * 4);
+    t.prefix.resize(static_cast<size_t>(t.n) * 4);
+    t.opaque_near.assign(static_cast<size_t>(t.n) * 4, 0.0f);
+    t.qprefix.assign(static_cast<size_t>(t.n) * 4, 0.0f);
     for (int i = 0; i < t.n; ++i) {
-        double s = t.n == 1 ? lo : lo + (hi - lo) * i / (t.n - 1);
-        Rgb c = tf.color_at(s);
-        double a = std::clamp(tf.opacity_at(s), 0.0, 1.0);
-        double alpha = alphaFromOpacity(a, ds, tf.unit_distance);
-        double tau =
-            a >= 1.0 ? kTauMax : std::min(kTauMax, -(ds / tf.unit_distance) * std::log1p(-a));
-        t.main[i * 4 + 0] = static_cast<float>(std::clamp(c.r, 0.0, 1.0));
-        t.main[i * 4 + 1] = static_cast<float>(std::clamp(c.g, 0.0, 1.0));
-        t.main[i * 4 + 2] = static_cast<float>(std::clamp(c.b, 0.0, 1.0));
-        t.main[i * 4 + 3] = static_cast<float>(alpha);
-        t.aux[i * 4 + 0] = static_cast<float>(a);
-        t.aux[i * 4 + 1] = static_cast<float>(tau);
+        t.main[i * 4 + 0] = s.r[i];
+        t.main[i * 4 + 1] = s.g[i];
+        t.main[i * 4 + 2] = s.b[i];
+        t.main[i * 4 + 3] = s.alpha[i];
+        t.aux[i * 4 + 0] = static_cast<float>(s.opacity[i]);
+        t.aux[i * 4 + 1] = s.tau[i];
         for (int c = 0; c < 3; ++c) t.depth[i * 4 + c] = t.main[i * 4 + c];
-        t.depth[i * 4 + 3] = static_cast<float>(tau);
+        t.depth[i * 4 + 3] = s.tau[i];
+        const float hi = static_cast<float>(s.prefix[i]);
+        t.prefix[i * 4 + 0] = hi;
+        t.prefix[i * 4 + 1] = static_cast<float>(s.prefix[i] - hi);
+        t.prefix[i * 4 + 2] = static_cast<float>(s.opaque[i]);
+        t.prefix[i * 4 + 3] = static_cast<float>(s.opacity[i]);
+        t.qprefix[i * 4 + 0] = static_cast<float>(s.qr[i]);
+        t.qprefix[i * 4 + 1] = static_cast<float>(s.qg[i]);
+        t.qprefix[i * 4 + 2] = static_cast<float>(s.qb[i]);
+        if (s.opacity[i] >= kStiffOpacity) {
+            t.stiff = true;
+            t.alpha_stiff = std::min(t.alpha_stiff, s.alpha[i]);
+            t.tau_stiff = std::min(t.tau_stiff, s.tau[i]);
+        }
+    }
+    auto opaque_cell = [&](int j) { return j >= 0 && j + 1 < t.n && s.opaque[j + 1] > s.opaque[j]; };
+    float next = static_cast<float>(t.n);
+    for (int i = t.n - 1; i >= 0; --i) {
+        if (opaque_cell(i)) next = static_cast<float>(i);
+        t.opaque_near[i * 4 + 0] = next;
+    }
+    float prev = -1;
+    for (int i = 0; i < t.n; ++i) {
+        if (opaque_cell(i - 1)) prev = static_cast<float>(i);
+        t.opaque_near[i * 4 + 1] = prev;
     }
     if (t.n > 1) {
-        double k = (t.n - 1) / (hi - lo);
-        t.scale = static_cast<float>(g.rescale_slope * k);
-        t.bias = static_cast<float>((g.rescale_intercept - lo) * k + 0.5);
+        t.scale = static_cast<float>(s.k);
+        t.bias = static_cast<float>(s.k0 + 0.5);
+        t.k = static_cast<float>(s.k);
+        t.k0 = static_cast<float>(s.k0);
     }
     return t;
 }
@@ -177,7 +218,12 @@ struct VolumeParams {
     float index_mat[9];   // its linear part, column-major
     float lo[3], hi[3];
     float lut[4];
-    int rows[3];
+    int rows[6];  // first texture rows of Table::rows()
+    // Stiff samples (tf_table.h): from this e.a on (alpha of ds with a mask, tau of ds
+    // without one); stored -> table coordinate (k, k0), nodes, unit distance.
+    bool stiff = false;
+    float stiff_key = 2, stiff_alpha = 3e38f, stiff_tau = 3e38f;
+    float stiff_table[4] = {0, 0, 1, 1};
     float unit = 1;
     int grid = 0, page = -1;
     bool linear = true;
@@ -226,7 +272,7 @@ struct GlRenderer::Impl {
 
     std::vector<uint64_t> table_keys;
     std::vector<Table> tables;
-    std::vector<std::array<int, 3>> table_rows;
+    std::vector<std::array<int, Table::kRows>> table_rows;
     vtkSmartPointer<vtkTextureObject> table_tex;
     int table_width = 1;
 
@@ -461,19 +507,18 @@ void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vol
     table_rows.clear();
     for (const Table& t : tables) {
         int r = (t.n + table_width - 1) / table_width;
-        table_rows.push_back({rows, rows + r, rows + 2 * r});
-        rows += 3 * r;
+        std::array<int, Table::kRows> at;
+        for (int k = 0; k < Table::kRows; ++k) at[k] = rows + k * r;
+        table_rows.push_back(at);
+        rows += Table::kRows * r;
     }
     if (rows > max2d) fail("GL backend: transfer-function tables exceed the texture size");
     std::vector<float> texels(static_cast<size_t>(table_width) * rows * 4, 0.0f);
     for (size_t i = 0; i < tables.size(); ++i) {
-        const Table& t = tables[i];
-        std::copy(t.main.begin(), t.main.end(),
-                  texels.begin() + static_cast<size_t>(table_rows[i][0]) * table_width * 4);
-        std::copy(t.aux.begin(), t.aux.end(),
-                  texels.begin() + static_cast<size_t>(table_rows[i][1]) * table_width * 4);
-        std::copy(t.depth.begin(), t.depth.end(),
-                  texels.begin() + static_cast<size_t>(table_rows[i][2]) * table_width * 4);
+        const auto parts = tables[i].rows();
+        for (int k = 0; k < Table::kRows; ++k)
+            std::copy(parts[k]->begin(), parts[k]->end(),
+                      texels.begin() + static_cast<size_t>(table_rows[i][k]) * table_width * 4);
     }
     if (!table_tex) {
         table_tex = vtkSmartPointer<vtkTextureObject>::New();
@@ -787,6 +832,22 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
         p.rows[0] = m.table_rows[i][0];
         p.rows[1] = m.table_rows[i][1];
         p.rows[2] = m.table_rows[i][2];
+        p.rows[3] = m.table_rows[i][3];
+        p.rows[4] = m.table_rows[i][4];
+        p.rows[5] = m.table_rows[i][5];
+        if (t.stiff) {
+            // Its TF reaches kStiffOpacity: the program gets the stiff branch for it (a TF edit
+            // across that opacity switches program; below it the code is not there at all).
+            // The key: what the classifier compares, the table read's e.a (alpha of ds with a
+            // mask, tau of ds without) or a pre-integrated segment's depth (tau of ds).
+            vp.stiff = p.stiff = true;
+            p.stiff_key = v.mask && m.pre_index[i] < 0 ? t.alpha_stiff : t.tau_stiff;
+            p.stiff_alpha = t.alpha_stiff, p.stiff_tau = t.tau_stiff;
+            p.stiff_table[0] = t.k;
+            p.stiff_table[1] = t.k0;
+            p.stiff_table[2] = static_cast<float>(t.n);
+            p.stiff_table[3] = static_cast<float>(v.tf.unit_distance);
+        }
         p.unit = static_cast<float>(v.tf.unit_distance);
         p.grid = vp.grid;
         p.linear = vp.linear;
@@ -956,7 +1017,7 @@ void GlRenderer::draw(const GlView& view) {
         // A row of kVolumeTexels RGBA texels per volume (layout: shaders/generic.glsl). The
         // reference point moves with the camera, so the rows are written every frame (a few
         // kilobytes for 100 volumes).
-        constexpr int kVolumeTexels = 14;
+        constexpr int kVolumeTexels = 17;
         const int n = static_cast<int>(m.params.size());
         std::vector<float> rows(static_cast<size_t>(n) * kVolumeTexels * 4, 0.0f);
         for (int i = 0; i < n; ++i) {
@@ -982,6 +1043,15 @@ void GlRenderer::draw(const GlView& view) {
             r[25] = static_cast<float>(p.rows[1]);
             r[26] = p.mask ? static_cast<float>(p.page) : -1.0f;
             r[27] = static_cast<float>(p.rows[2]);
+            // Stiff samples (generic.glsl texels 14, 15): the key the program's table read
+            // compares (alpha of ds where the scene has masks, else tau of ds).
+            r[56] = m.plan.mask_pages > 0 && !p.pre ? p.stiff_alpha : p.stiff_tau;
+            r[57] = p.stiff_table[0], r[58] = p.stiff_table[1], r[59] = p.stiff_table[2];
+            r[60] = p.stiff_table[3];
+            r[61] = static_cast<float>(p.rows[3]);
+            r[62] = static_cast<float>(m.plan.mask_pages > 0 ? p.rows[0] : p.rows[2]);
+            r[63] = static_cast<float>(p.rows[4]);
+            r[64] = static_cast<float>(p.rows[5]);
             for (int a = 0; a < 4; ++a) {
                 r[40 + a] = p.pre_table[a];
                 r[44 + a] = p.pre_range[a];
@@ -1056,6 +1126,14 @@ void GlRenderer::draw(const GlView& view) {
             prog->SetUniform2i(uname("mvrLutRows", u).c_str(), p.rows);
             prog->SetUniformi(uname("mvrLutDepthRow", u).c_str(), p.rows[2]);
             prog->SetUniformf(uname("mvrUnit", u).c_str(), p.unit);
+            if (p.stiff) {
+                prog->SetUniformf(uname("mvrStiffKey", u).c_str(), p.stiff_key);
+                prog->SetUniform4f(uname("mvrStiffTable", u).c_str(), p.stiff_table);
+                const float rows[4] = {static_cast<float>(p.rows[3]),
+                                       static_cast<float>(p.mask ? p.rows[0] : p.rows[2]),
+                                       static_cast<float>(p.rows[4]), static_cast<float>(p.rows[5])};
+                prog->SetUniform4f(uname("mvrStiffRows", u).c_str(), rows);
+            }
             if (p.pre) {
                 prog->SetUniform4f(uname("mvrPreTable", u).c_str(), p.pre_table);
                 prog->SetUniform4f(uname("mvrPreRange", u).c_str(), p.pre_range);

@@ -75,6 +75,12 @@ bool ProgramPlan::operator==(const ProgramPlan& o) const {
     return true;
 }
 
+bool ProgramPlan::stiff() const {
+    for (const auto& v : volumes)
+        if (v.stiff) return true;
+    return false;
+}
+
 bool ProgramPlan::preintegration() const {
     for (const auto& v : volumes)
         if (v.preintegrated) return true;
@@ -99,7 +105,8 @@ std::string ProgramPlan::str() const {
         s += "  volume " + std::to_string(v) + " \"" + p.name + "\": grid " +
              std::to_string(p.grid) + ", " + (p.linear ? "linear" : "nearest") +
              (p.mask_page >= 0 ? ", mask on page " + std::to_string(p.mask_page) : ", no mask") +
-             (p.preintegrated ? ", pre-integrated" : "") + "\n";
+             (p.preintegrated ? ", pre-integrated" : "") +
+             (p.stiff ? ", stiff samples (opacity >= 0.75) integrated over their segments" : "") + "\n";
     }
     return s;
 }
@@ -307,9 +314,13 @@ std::string fragment_source(const ProgramPlan& plan) {
         }
         overlap += "\n" + section("march_subspace.glsl", "subspace_length");
     }
-    const std::string model = section("model.glsl", "model");
+    const std::string model =
+        section("model.glsl", "model") + (plan.stiff() ? "\n" + section("model.glsl", "stiff") : std::string());
     const bool pre = plan.preintegration();
-    const std::string pre_code = pre ? section("preintegration.glsl", "preintegration") : "";
+    const std::string pre_code =
+        !pre ? ""
+             : section("preintegration.glsl", "preintegration") +
+                   (plan.stiff() ? "\n" + section("preintegration.glsl", "pre_stiff") : std::string());
 
     // The main template around a plan's volumes, march and per-ray set-up.
     auto main_source = [&](const std::string& vols, const std::string& march, const std::string& setup) {
@@ -331,8 +342,9 @@ std::string fragment_source(const ProgramPlan& plan) {
         for (const GridPlan& g : plan.grids) any_nan |= g.nan;
         if (any_nan) defines += "#define MVR_NAN_GRIDS\n";
         if (plan.mask_pages > 0) defines += "#define MVR_MASKS\n";  // some volume has a mask
-        defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 14\n"
-                       : "#define MVR_VOLUME_TEXELS 10\n";
+        if (plan.stiff()) defines += "#define MVR_STIFF\n";  // some volume's TF reaches kStiffOpacity
+        defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 17\n"
+                       : "#define MVR_VOLUME_TEXELS 17\n";
         for (size_t v = 0; v < n; ++v) check_volume(plan, v);
         std::string fetch_cases, mask_cases;
         bool any_linear = false, any_nearest = false;
@@ -384,12 +396,17 @@ std::string fragment_source(const ProgramPlan& plan) {
         inner["NAN_CHECK"] = nan_grid ? section("volume.glsl", "nan_check") : "";
         const char* opacity = mask ? "opacity" : "opacity_unmasked";
         inner["OPACITY"] = fill(std::string("volume.glsl:") + opacity, section("volume.glsl", opacity), values);
+        inner["STIFF"] =
+            vp.stiff ? fill("volume.glsl:classify_stiff", section("volume.glsl", "classify_stiff"), values) : "";
         slots["PRE_DECL"] =
-            vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values)
-                             : "";
+            (vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values) : "") +
+            (vp.stiff ? fill("volume.glsl:stiff_decl", section("volume.glsl", "stiff_decl"), values) : "");
+        Values pre_inner;
+        const char* pre_call = vp.stiff ? "pre_call_stiff" : "pre_call";
+        pre_inner["PRE_CALL"] = fill(std::string("volume.glsl:") + pre_call, section("volume.glsl", pre_call), values);
         slots["CLASSIFY"] =
             vp.preintegrated
-                ? fill("volume.glsl:classify_pre", section("volume.glsl", "classify_pre"), values)
+                ? fill("volume.glsl:classify_pre", section("volume.glsl", "classify_pre"), values, pre_inner)
                 : fill("volume.glsl:classify_table", section("volume.glsl", "classify_table"), values,
                        inner);
         volumes +=

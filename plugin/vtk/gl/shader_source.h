@@ -43,9 +43,15 @@ struct VolumePlan {
     bool linear = true;  // trilinear, or nearest voxel
     int mask_page = -1;  // atlas page of its mask; -1: no mask
     bool preintegrated = false;  // pre-integrated transfer function (segment end scalars)
+    // Its TF reaches kStiffOpacity (tf_table.h): stiff samples are integrated over their
+    // segments (volume.glsl stiff sections, model.glsl section stiff). Without, the program
+    // has none of that code (on llvmpipe its mere presence costs: docs/integrators.md). A TF
+    // edit across that opacity switches program (compiled once, then from the cache); any
+    // other TF edit updates the tables only.
+    bool stiff = false;
     bool operator==(const VolumePlan& o) const {
         return grid == o.grid && linear == o.linear && mask_page == o.mask_page &&
-               preintegrated == o.preintegrated;
+               preintegrated == o.preintegrated && stiff == o.stiff;
     }
 };
 
@@ -68,6 +74,8 @@ struct ProgramPlan {
     bool multi() const { return volumes.size() > 1; }
     bool is_generic() const { return multi() && generic; }
     // Some volume is pre-integrated: the program gets the table lookup (preintegration.glsl).
+    // Some volume's stiff samples are integrated over their segments (VolumePlan::stiff).
+    bool stiff() const;
     bool preintegration() const;
     // Equal plans give the same source (K and overlap only count for multi-volume plans).
     bool operator==(const ProgramPlan& o) const;

@@ -12,6 +12,10 @@
 //   6     table rows (x: colour and alpha of ds, y: a per u and tau of ds), mask page
 //         (z, -1: no mask), table row of colour and tau of ds (w)
 //   7..9  mask: crop box's first voxel, crop size - 1, offset in its atlas page (xyz)
+//   14..16 (MVR_STIFF only) stiff samples (model.glsl section stiff): the key e.a is compared
+//         with, stored -> table coordinate (y, z), nodes (w) (14); unit distance, the rows of
+//         the extinction integral, of a colour and of the opaque neighbours (15); the row of
+//         the colour-weighted integral (16 x)
 //   10..13 (MVR_PREINTEGRATION only) pre-integration: table x0, y0, n, 1 when this volume
 //         is pre-integrated (10); TF range lo, hi, extinction below and above (11); colour
 //         below (12 xyz) and above (13 xyz) the range; stored -> rescaled slope (12 w),
@@ -55,6 +59,11 @@ struct MvrVolume {
     ivec3 rows;
     int page;
     vec3 mlo, mmax, moff;
+#ifdef MVR_STIFF
+    float stiffKey;
+    vec4 stiffTable;
+    ivec4 stiffRows;
+#endif
 #ifdef MVR_PREINTEGRATION
     bool pre;
     vec4 table, range;
@@ -86,6 +95,12 @@ MvrVolume mvrLoadVolume(int v)
         P.mmax = mvrVolumeTexel(v, 8).xyz;
         P.moff = mvrVolumeTexel(v, 9).xyz;
     }
+#ifdef MVR_STIFF
+    vec4 t14 = mvrVolumeTexel(v, 14), t15 = mvrVolumeTexel(v, 15);
+    P.stiffKey = t14.x;
+    P.stiffTable = vec4(t14.yzw, t15.x);
+    P.stiffRows = ivec4(t15.yzw, mvrVolumeTexel(v, 16).x);
+#endif
 #ifdef MVR_PREINTEGRATION
     P.table = mvrVolumeTexel(v, 10);
     P.pre = P.table.w > 0.5;
@@ -181,8 +196,13 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
         if (k == ke) {
             plen = mvrStepA[v].w;
         }
+#ifdef MVR_STIFF
+        return mvrPreClassifyStiff(sf, sb, m, plen, P.unit, P.rescale, P.table, P.range, P.clo, P.chi,
+                                   P.stiffKey, P.stiffTable, P.stiffRows, c, alpha, tau);
+#else
         return mvrPreClassify(sf, sb, m, plen, P.unit, P.rescale, P.table, P.range, P.clo, P.chi,
                               c, alpha, tau);
+#endif
     }
 #endif
     float val = mvrFetchG(P.grid, P.linear, p);
@@ -209,6 +229,39 @@ bool mvrClassifyG(int v, MvrVolume P, int k, out vec3 c, out float alpha, out fl
 #else
     vec4 e = mvrTableFetch(idx, P.rows.z);  // colour and tau of ds (volume.glsl opacity_unmasked)
     mvrStepOpticsUnmasked(e.a, len, partial, alpha, tau);
+#endif
+#ifdef MVR_STIFF
+    if (e.a >= P.stiffKey) {
+        // volume.glsl classify_stiff, generic (MVR_STIFF: some volume's TF reaches
+        // kStiffOpacity; the others have a key no entry reaches).
+        int ke = mvrKeA[v];
+        bool one = kb == ke;
+        float off = float(k - kb);
+        float fo = k == kb && !one ? 0.5 - mvrP0A[v].w / mvrDs : off - 0.5;
+        float bo = k == ke && !one ? off - 0.5 + mvrStepA[v].w / mvrDs : off + 0.5;
+        if (one) {
+            vec2 fb = mvrOnlySegment(mvrP0A[v].xyz, mvrStepA[v].xyz, P.lo, P.hi, len);
+            fo = fb.x;
+            bo = fb.y;
+        }
+        float sf = mvrFetchG(P.grid, P.linear, clamp(mvrP0A[v].xyz + fo * mvrStepA[v].xyz, P.lo, P.hi));
+        float sb = mvrFetchG(P.grid, P.linear, clamp(mvrP0A[v].xyz + bo * mvrStepA[v].xyz, P.lo, P.hi));
+        if (isnan(sf)) {
+            sf = sb;
+        }
+        if (isnan(sb)) {
+            sb = sf;
+        }
+        vec4 o = mvrStiffSegment(sf, sb, len, P.stiffTable, P.stiffRows);
+        tau = o.a;
+        if (m < 1.0 && tau > 0.0) {
+            float am = min(-mvrExpm1(-tau * P.unit / len) * m, 0.99999994);
+            tau = -mvrLog1p(-am) * len / P.unit;
+        }
+        tau = min(tau, MVR_TAU_MAX);
+        alpha = -mvrExpm1(-tau);
+        e.rgb = o.rgb;
+    }
 #endif
     c = e.rgb;
     return alpha > 0.0;

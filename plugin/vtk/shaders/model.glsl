@@ -298,3 +298,162 @@ vec4 mvrTableFetch(int entry, int row0)
     return texelFetch(mvrTables, ivec2(entry, row0), 0);
 #endif
 }
+
+//@section stiff
+// ---- stiff samples (plugin/core/tf_table.h, the CPU's stiff_segment) ----------------------
+// Emitted only when some volume's TF reaches kStiffOpacity (VolumePlan::stiff).
+// A volume's extinction-integral row holds per node i: P(i) as a float pair (x + y), the
+// opaque cells up to i (z; each weighs kTauMax / ds), the opacity per unit distance (w).
+// T: stored -> coordinate (x, y), nodes n (z), unit distance (w).
+
+// mean_log_transmittance (transfer_function.h): the mean of -ln(1 - a) while a goes linearly
+// from a0 to a1, in closed form (finite where one end is 1); both ends 1: opaque, not here.
+float mvrMeanLogT(float a0, float a1)
+{
+    float d = a1 - a0;
+    if (abs(d) < 1e-6) {
+        return -mvrLog1p(-min(0.5 * (a0 + a1), 0.99999994));
+    }
+    float v0 = 1.0 - a0, v1 = 1.0 - a1;
+    float h0 = v0 > 0.0 ? v0 * log(v0) - v0 : 0.0;
+    float h1 = v1 > 0.0 ? v1 * log(v1) - v1 : 0.0;
+    return (h1 - h0) / d;
+}
+
+// The integrals up to table coordinate x (continued beyond the ends with the end values),
+// within a cell in closed form, as on the CPU (TfTable::prefix_at): P's two floats and the
+// opaque cells (P), the colour-weighted integral (Q). rows: x the extinction integral's row
+// (P pair, opaque cells, a), y a colour row, w the colour integral's row.
+void mvrPrefixAt(float x, ivec4 rows, vec4 T, out vec3 P, out vec3 Q)
+{
+    float top = T.z - 1.0;
+    if (x < 0.0 || x > top) {
+        int e = x < 0.0 ? 0 : int(top);
+        vec4 q = mvrTableFetch(e, rows.x);
+        vec3 c = mvrTableFetch(e, rows.y).rgb;
+        vec3 q0 = mvrTableFetch(e, rows.w).rgb;
+        float dist = x < 0.0 ? x : x - top;
+        P = x < 0.0 ? vec3(0.0) : q.xyz;
+        Q = x < 0.0 ? vec3(0.0) : q0;
+        if (q.w >= 1.0) {
+            P.z += dist;
+        } else {
+            float w = dist * -mvrLog1p(-q.w) / T.w;
+            P.y += w;
+            Q += w * c;
+        }
+        return;
+    }
+    int i = min(int(x), int(top) - 1);
+    float f = x - float(i);
+    vec4 q0 = mvrTableFetch(i, rows.x), q1 = mvrTableFetch(i + 1, rows.x);
+    P = q0.xyz;
+    Q = mvrTableFetch(i, rows.w).rgb;
+    if (!(f > 0.0)) {
+        return;
+    }
+    float a1 = mix(q0.w, q1.w, f);
+    if (q0.w >= 1.0 && a1 >= 1.0) {
+        P.z += f;
+        return;
+    }
+    float w = f * mvrMeanLogT(q0.w, a1) / T.w;
+    P.y += w;
+    Q += w * mix(mvrTableFetch(i, rows.y).rgb, mvrTableFetch(i + 1, rows.y).rgb, 0.5 * f);
+}
+
+vec3 mvrStiffColor(float x, int row, vec4 T)
+{
+    return mvrTableFetch(int(clamp(floor(x + 0.5), 0.0, T.z - 1.0)), row).rgb;
+}
+
+// The segment of a volume's only sample on a ray (at index position q, index step s per
+// sample, length len of ds): the ray's stretch inside the box, in steps from the sample
+// (the CPU's stiff_sample does the same).
+vec2 mvrOnlySegment(vec3 q, vec3 s, vec3 lo, vec3 hi, float len)
+{
+    // Per axis, where the ray crosses the box's two planes (no limit along an axis it does not
+    // move on); no loop (llvmpipe's loop limiter).
+    bvec3 still = equal(s, vec3(0.0));
+    vec3 t0 = (lo - q) / mix(s, vec3(1.0), still), t1 = (hi - q) / mix(s, vec3(1.0), still);
+    vec3 a = mix(min(t0, t1), vec3(-0.5), still), b = mix(max(t0, t1), vec3(0.5), still);
+    vec2 fb = vec2(max(-0.5, max(a.x, max(a.y, a.z))), min(0.5, min(b.x, min(b.y, b.z))));
+    return fb.y > fb.x ? fb : vec2(-0.5, 0.5) * (len / mvrDs);
+}
+
+// Where a segment from coordinate xf to xb first enters an opaque cell, as a fraction of the
+// segment (1: it enters none). rows.z: the opaque-neighbour row (per node the first opaque
+// cell at or after it, the top of the last one at or below it). No loop: llvmpipe's loop
+// limiter counts every loop a fragment passes, taken or not.
+float mvrOpaqueEntry(float xf, float xb, ivec4 rows, vec4 T)
+{
+    float top = T.z - 1.0;
+    bool opaque_lo = mvrTableFetch(0, rows.x).w >= 1.0;
+    bool opaque_hi = mvrTableFetch(int(top), rows.x).w >= 1.0;
+    if (xb > xf) {
+        if (xf < 0.0 && opaque_lo) {
+            return 0.0;
+        }
+        float e = mvrTableFetch(int(clamp(floor(xf), 0.0, top)), rows.z).x;
+        if (e >= T.z) {
+            if (!opaque_hi) {
+                return 1.0;
+            }
+            e = top;
+        }
+        float xe = max(xf, e);
+        return xe < xb ? (xe - xf) / (xb - xf) : 1.0;
+    }
+    if (xf > top && opaque_hi) {
+        return 0.0;
+    }
+    float e = mvrTableFetch(int(clamp(ceil(xf), 0.0, top)), rows.z).y;
+    if (e < 0.0) {
+        if (!opaque_lo) {
+            return 1.0;
+        }
+        e = 0.0;
+    }
+    float xe = min(xf, e);
+    return xe > xb ? (xf - xe) / (xf - xb) : 1.0;
+}
+
+// A stiff sample's segment from stored scalar sf to sb of length len (the CPU's
+// stiff_segment): its part in front of an opaque stretch with the optical depth exact from P
+// and the extinction-weighted colour dQ / dP; where it enters one, the rest of the light in
+// the stretch's colour. Returns the effective colour (rgb) and the optical depth (a).
+vec4 mvrStiffSegment(float sf, float sb, float len, vec4 T, ivec4 rows)
+{
+    float xf = sf * T.x + T.y, xb = sb * T.x + T.y;
+    float end = abs(xb - xf) >= 1e-4 ? mvrOpaqueEntry(xf, xb, rows, T) : 1.0;
+    float xe = mix(xf, xb, end);
+    vec3 C = vec3(0.0);
+    float tau = 0.0;
+    if (end > 0.0) {
+        vec3 c = mvrStiffColor(0.5 * (xf + xb), rows.y, T);
+        if (abs(xe - xf) >= 1e-4) {
+            vec3 pf, qf, pb, qb;
+            mvrPrefixAt(xf, rows, T, pf, qf);
+            mvrPrefixAt(xe, rows, T, pb, qb);
+            float dp = (pb.x - pf.x) + (pb.y - pf.y);
+            tau = clamp(len * end * dp / (xe - xf), 0.0, MVR_TAU_MAX);
+            if (abs(dp) > 1e-30) {
+                c = clamp((qb - qf) / dp, 0.0, 1.0);
+            }
+        } else {
+            // No change along the piece: the extinction at its point.
+            float x = clamp(0.5 * (xf + xe), 0.0, T.z - 1.0);
+            int i = min(int(x), max(0, int(T.z) - 2));
+            float a = mix(mvrTableFetch(i, rows.x).w, mvrTableFetch(min(i + 1, int(T.z) - 1), rows.x).w, x - float(i));
+            tau = a >= 1.0 ? MVR_TAU_MAX : min(MVR_TAU_MAX, -mvrLog1p(-a) * len * end / T.w);
+        }
+        C = -mvrExpm1(-tau) * c;
+    }
+    if (end < 1.0) {
+        C += exp(-tau) * mvrStiffColor(xe + (xb > xf ? 0.5 : -0.5), rows.y, T);
+        tau = MVR_TAU_MAX;
+    }
+    tau = min(tau, MVR_TAU_MAX);
+    float alpha = -mvrExpm1(-tau);
+    return vec4(alpha > 1e-30 ? clamp(C / alpha, 0.0, 1.0) : mvrStiffColor(0.5 * (xf + xb), rows.y, T), tau);
+}

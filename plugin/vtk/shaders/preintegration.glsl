@@ -77,11 +77,9 @@ vec4 mvrPreSegment(vec4 T, vec4 R, vec3 clo, vec3 chi, float sf, float sb, float
     return vec4(alpha > 1e-30 ? clamp(C / alpha, 0.0, 1.0) : mid, tau);
 }
 
-// A pre-integrated sample from the stored scalars at its segment's ends: NaN (no data) at
-// one end takes the other, at both the sample is empty; a mask m < 1 scales the segment's
-// mean opacity per unit distance u, as the one-sample rule does ("opacity times mask").
-bool mvrPreClassify(float sf, float sb, float m, float len, float unit, vec2 rescale, vec4 T,
-                    vec4 R, vec3 clo, vec3 chi, out vec3 c, out float alpha, out float tau)
+// The stored scalars at a segment's ends: NaN (no data) at one end takes the other; false
+// when both are NaN or the segment is empty.
+bool mvrPreEnds(inout float sf, inout float sb, float len)
 {
     bool nf = isnan(sf) || sf <= MVR_NO_DATA;
     bool nb = isnan(sb) || sb <= MVR_NO_DATA;
@@ -94,8 +92,13 @@ bool mvrPreClassify(float sf, float sb, float m, float len, float unit, vec2 res
     if (nb) {
         sb = sf;
     }
-    vec4 o = mvrPreSegment(T, R, clo, chi, sf * rescale.x + rescale.y, sb * rescale.x + rescale.y,
-                           len);
+    return true;
+}
+
+// A segment's optics o (effective colour, optical depth) with a mask m < 1 scaling its mean
+// opacity per unit distance u, as the one-sample rule does ("opacity times mask").
+void mvrMaskedSegment(vec4 o, float m, float len, float unit, out vec3 c, out float alpha, out float tau)
+{
     tau = o.a;
     if (m < 1.0 && tau > 0.0) {
         float a = -mvrExpm1(-tau * unit / len) * m;
@@ -104,5 +107,38 @@ bool mvrPreClassify(float sf, float sb, float m, float len, float unit, vec2 res
     tau = min(MVR_TAU_MAX, tau);
     alpha = -mvrExpm1(-tau);
     c = o.rgb;
+}
+
+// A pre-integrated sample from the stored scalars at its segment's ends.
+bool mvrPreClassify(float sf, float sb, float m, float len, float unit, vec2 rescale, vec4 T,
+                    vec4 R, vec3 clo, vec3 chi, out vec3 c, out float alpha, out float tau)
+{
+    if (!mvrPreEnds(sf, sb, len)) {
+        return false;
+    }
+    vec4 o = mvrPreSegment(T, R, clo, chi, sf * rescale.x + rescale.y, sb * rescale.x + rescale.y,
+                           len);
+    mvrMaskedSegment(o, m, len, unit, c, alpha, tau);
+    return alpha > 0.0;
+}
+
+//@section pre_stiff
+// mvrPreClassify for a pre-integrated volume whose TF reaches kStiffOpacity: a segment whose
+// mean extinction is that of a stiff sample (depth >= key len / ds, key the least full-step
+// depth of a stiff entry) is integrated as the one-sample rule's stiff samples (model.glsl
+// mvrStiffSegment), as on the CPU. Emitted only where such a volume is in the program.
+bool mvrPreClassifyStiff(float sf, float sb, float m, float len, float unit, vec2 rescale, vec4 T,
+                         vec4 R, vec3 clo, vec3 chi, float key, vec4 ST, ivec4 rows, out vec3 c,
+                         out float alpha, out float tau)
+{
+    if (!mvrPreEnds(sf, sb, len)) {
+        return false;
+    }
+    vec4 o = mvrPreSegment(T, R, clo, chi, sf * rescale.x + rescale.y, sb * rescale.x + rescale.y,
+                           len);
+    if (o.a >= key * (len / mvrDs)) {
+        o = mvrStiffSegment(sf, sb, len, ST, rows);
+    }
+    mvrMaskedSegment(o, m, len, unit, c, alpha, tau);
     return alpha > 0.0;
 }

@@ -138,6 +138,7 @@ if (k == mvrKe{{V}}) {
     partial = true;
 }
 //MVR::OPACITY
+//MVR::STIFF
 c = e.rgb;
 return alpha > 0.0;
 
@@ -163,8 +164,17 @@ if (k == mvrKb{{V}}) {
 if (k == mvrKe{{V}}) {
     len = mvrLenE{{V}};
 }
+//MVR::PRE_CALL
+
+//@section pre_call
 return mvrPreClassify(sf, sb, m, len, mvrUnit{{V}}, mvrRescale{{V}}, mvrPreTable{{V}},
                       mvrPreRange{{V}}, mvrPreColorLo{{V}}, mvrPreColorHi{{V}}, c, alpha, tau);
+
+//@section pre_call_stiff
+// Its TF reaches kStiffOpacity: stiff segments as the one-sample rule's (preintegration.glsl).
+return mvrPreClassifyStiff(sf, sb, m, len, mvrUnit{{V}}, mvrRescale{{V}}, mvrPreTable{{V}},
+                           mvrPreRange{{V}}, mvrPreColorLo{{V}}, mvrPreColorHi{{V}}, mvrStiffKey{{V}},
+                           mvrStiffTable{{V}}, ivec4(mvrStiffRows{{V}}), c, alpha, tau);
 
 //@section pre_decl
 // Pre-integration table of this volume in mvrPreTables, and the CT value reader.
@@ -179,6 +189,52 @@ float mvrPreFront{{V}} = 0.0;
 float mvrScalar{{V}}(vec3 p)
 {
     return {{FETCH}};
+}
+
+//@section stiff_decl
+// A TF that reaches kStiffOpacity (plugin/core/tf_table.h): its stiff samples (e.a from
+// mvrStiffKey on) are integrated over their segments from the extinction integral.
+uniform float mvrStiffKey{{V}};     // the least e.a of a stiff entry (alpha of ds, or tau of ds)
+uniform vec4 mvrStiffTable{{V}};    // stored -> table coordinate (x, y), nodes, unit distance
+uniform vec4 mvrStiffRows{{V}};     // first rows: extinction integral, a colour, opaque neighbours, colour integral
+
+float mvrScalarS{{V}}(vec3 p)
+{
+    return {{FETCH}};
+}
+
+//@section classify_stiff
+// A stiff sample: the scalars at its segment's two ends (as classify_pre), the segment's
+// optical depth and colour from the extinction integral (model.glsl mvrStiffSegment).
+if (e.a >= mvrStiffKey{{V}}) {
+    bool one = mvrKb{{V}} == mvrKe{{V}};
+    float off = float(k - mvrKb{{V}});
+    float fo = k == mvrKb{{V}} && !one ? 0.5 - mvrLenB{{V}} / mvrDs : off - 0.5;
+    float bo = k == mvrKe{{V}} && !one ? off - 0.5 + mvrLenE{{V}} / mvrDs : off + 0.5;
+    if (one) {
+        vec2 fb = mvrOnlySegment(mvrP0{{V}}, mvrStep{{V}}, mvrBoxLo{{V}}, mvrBoxHi{{V}}, len);
+        fo = fb.x;
+        bo = fb.y;
+    }
+    float sf = mvrScalarS{{V}}(clamp(mvrP0{{V}} + fo * mvrStep{{V}}, mvrBoxLo{{V}}, mvrBoxHi{{V}}));
+    float sb = mvrScalarS{{V}}(clamp(mvrP0{{V}} + bo * mvrStep{{V}}, mvrBoxLo{{V}}, mvrBoxHi{{V}}));
+    if (isnan(sf)) {
+        sf = sb;
+    }
+    if (isnan(sb)) {
+        sb = sf;
+    }
+    vec4 o = mvrStiffSegment(sf, sb, len, mvrStiffTable{{V}}, ivec4(mvrStiffRows{{V}}));
+    tau = o.a;
+    if (m < 1.0 && tau > 0.0) {
+        // Opacity times mask, through the segment's mean opacity per unit distance.
+        float u = mvrStiffTable{{V}}.w;
+        float am = min(-mvrExpm1(-tau * u / len) * m, 0.99999994);
+        tau = -mvrLog1p(-am) * len / u;
+    }
+    tau = min(tau, MVR_TAU_MAX);
+    alpha = -mvrExpm1(-tau);
+    e.rgb = o.rgb;
 }
 
 //@section mask_decl
