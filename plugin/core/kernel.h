@@ -43,8 +43,6 @@ struct Lut {
     // The sampled TF these entries lay out, with the extinction integral that stiff samples
     // (full-step optical depth >= tau_stiff: opacity >= kStiffOpacity) are integrated with.
     TfTable table;
-    bool any_stiff = false;  // some entry is stiff; else no path looks for stiff samples
-    float alpha_stiff = 2, tau_stiff = INFINITY;  // the least full-step opacity / depth of a stiff entry
 };
 
 // A grid as the vector sampler reads it, derived once per frame (simd_grid), not at every
@@ -136,7 +134,7 @@ struct Slots {
 float sample_scalar(const VolumeSetup& v, float x, float y, float z);
 float sample_mask(const VolumeSetup& v, float x, float y, float z);
 
-// A stiff sample (its table entry's full-step optical depth >= Lut::tau_stiff, tf_table.h)
+// A stiff sample (its table entry at or above the table's alpha_stiff / tau_stiff, tf_table.h)
 // integrated over its segment: the scalars at the segment's two ends, linear in between, and
 // the exact extinction integral. q: the sample's index position (not clamped), s: the index
 // step per sample, len: its length; which: 0 a full step, 1 the volume's first sample (the

@@ -429,7 +429,7 @@ HWY_INLINE bool classify_at(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     gather_quad(L.e.data(), idx, cr, cg, cb, alpha);
     // Stiff samples (opacity >= kStiffOpacity: the full step's opacity from alpha_stiff on)
     // are finished over their segments by the caller (finish_stiff).
-    stiff = L.any_stiff ? hn::And(valid, hn::Ge(alpha, hn::Set(df, L.alpha_stiff))) : hn::FirstN(df, 0);
+    stiff = L.table.any_stiff ? hn::And(valid, hn::Ge(alpha, hn::Set(df, L.table.alpha_stiff))) : hn::FirstN(df, 0);
     auto general = hn::And(hn::Or(hn::Lt(m, one), partial), valid);
     const bool need_general = !hn::AllFalse(df, general);
     if (need_general || need_tau) gather_pair(L.e.data() + 4, idx, op, tau);
@@ -475,7 +475,7 @@ HWY_INLINE bool classify_pm(const VolumeSetup& v, VF x, VF y, VF z, hn::Mask<DF>
     VF m;
     if (!table_index<kType, false>(v, x, y, z, active, Lut::kPmStride, idx, valid, m)) return false;
     gather_quad(L.pm.data(), idx, pr, pg, pb, tau);
-    stiff = L.any_stiff ? hn::And(valid, hn::Ge(tau, hn::Set(df, L.tau_stiff))) : hn::FirstN(df, 0);
+    stiff = L.table.any_stiff ? hn::And(valid, hn::Ge(tau, hn::Set(df, L.table.tau_stiff))) : hn::FirstN(df, 0);
     const auto part = hn::And(partial, valid);
     if (!hn::AllFalse(df, part)) {
         const VF full = hn::Neg(hn::Expm1(df, hn::Neg(tau)));
@@ -683,7 +683,7 @@ HWY_INLINE bool classify_pre(const VolumeSetup& v, const Run& run, const RunCons
     // Stiff segments (a mean extinction of an opacity >= kStiffOpacity, e.g. reaching 1):
     // the scalar code integrates them as every integrator's stiff samples (tf_table.h).
     auto stiff = hn::FirstN(df, 0);
-    if (v.lut->any_stiff) {
+    if (v.lut->table.any_stiff) {
         stiff = hn::And(valid, hn::Ge(tau, hn::Mul(hn::Set(df, v.lut->table.tau_stiff / v.ds), len)));
         outside = hn::Or(outside, stiff);
     }

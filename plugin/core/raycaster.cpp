@@ -284,7 +284,7 @@ void scalar_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mode
         if (k == run.ke) len = run.len_e, partial = true;
         const int j = run.slot0 + i;
         float alpha, tau = 0;
-        if (L.any_stiff && L.alpha(idx) >= L.alpha_stiff) {
+        if (L.table.any_stiff && L.alpha(idx) >= L.table.alpha_stiff) {
             const float q[3] = {std::fma(fi, sx, px), std::fma(fi, sy, py), std::fma(fi, sz, pz)};
             const float st[3] = {sx, sy, sz};
             StiffOptics o = stiff_sample(v, q, st, len, (k == run.kb ? 1 : 0) | (k == run.ke ? 2 : 0));
@@ -362,7 +362,7 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
                                                     sb * v.slope + v.intercept, len);
             tau = o.tau;
             cr = static_cast<float>(o.r), cg = static_cast<float>(o.g), cb = static_cast<float>(o.b);
-            if (L.any_stiff && tau >= L.table.tau_stiff * (len / ds)) {
+            if (L.table.any_stiff && tau >= L.table.tau_stiff * (len / ds)) {
                 // Stiff (kStiffOpacity): as every integrator's stiff samples (tf_table.h).
                 StiffSegment st = stiff_segment(L.table, sf, sb, len);
                 tau = st.tau;
@@ -372,7 +372,7 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
             const int i0 = static_cast<int>(std::clamp(sf * L.scale + L.bias, 0.0f, maxi));
             const int i1 = static_cast<int>(std::clamp(sb * L.scale + L.bias, 0.0f, maxi));
             const double t0 = L.tau(i0), t1 = L.tau(i1);  // optical depths of a full step
-            if (L.any_stiff && (L.alpha(i0) >= L.alpha_stiff || L.alpha(i1) >= L.alpha_stiff)) {
+            if (L.table.any_stiff && (L.alpha(i0) >= L.table.alpha_stiff || L.alpha(i1) >= L.table.alpha_stiff)) {
                 // A stiff end (an opacity of 1 there makes the trapezoid opaque): the segment
                 // by the exact extinction integral, as the exponential rule's stiff samples.
                 StiffSegment o = stiff_segment(L.table, sf, sb, len);
@@ -386,13 +386,7 @@ void segment_run(const VolumeSetup& v, const Run& run, Slots& s, OverlapMode mod
                 cb = static_cast<float>(w0 * L.b(i0) + w1 * L.b(i1));
             }
         }
-        if (kMask && m < 1.0f && tau > 0) {
-            // Opacity times mask, as for one sample: through the segment's mean opacity per
-            // unit distance.
-            const double u = 1.0 / v.inv_unit;
-            const double a = -std::expm1(-tau * u / len) * m;
-            tau = -std::log1p(-a) * len / u;
-        }
+        if (kMask) tau = masked_depth(tau, m, len, 1.0 / v.inv_unit);  // opacity times mask
         tau = std::min<double>(kTauMax, tau);
         const float ftau = static_cast<float>(tau);
         const float alpha = static_cast<float>(-std::expm1(-tau));
@@ -495,12 +489,7 @@ StiffOptics stiff_sample(const VolumeSetup& v, const float q[3], const float s[3
     if (v.mask) {
         const float m = sample_mask(v, q[0], q[1], q[2]);
         if (!(m > 0.0f)) return o;
-        if (m < 1.0f && tau > 0) {
-            // Opacity times mask, through the segment's mean opacity per unit distance.
-            const double u = 1.0 / v.inv_unit;
-            const double a = std::min(-std::expm1(-tau * u / len) * m, 1.0 - 1e-16);
-            tau = -std::log1p(-a) * len / u;
-        }
+        tau = masked_depth(tau, m, len, 1.0 / v.inv_unit);
     }
     o.tau = static_cast<float>(std::min<double>(kTauMax, tau));
     o.alpha = static_cast<float>(-std::expm1(-tau));
@@ -576,12 +565,6 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n, bool 
     L.table = sample_tf_table(tf, g.rescale_slope, g.rescale_intercept, ds, n);
     const TfTable& t = L.table;
     L.n = t.n;
-    for (int i = 0; i < t.n; ++i) {
-        if (!(t.opacity[i] >= kStiffOpacity)) continue;
-        L.any_stiff = true;
-        L.alpha_stiff = std::min(L.alpha_stiff, t.alpha[i]);
-        L.tau_stiff = std::min(L.tau_stiff, t.tau[i]);
-    }
     // Padded by one entry of zeros: vector code may read a whole vector of pairs.
     L.e.assign(static_cast<size_t>(L.n + 1) * Lut::kStride, 0.0f);
     if (premultiplied) L.pm.assign(static_cast<size_t>(L.n + 1) * Lut::kPmStride, 0.0f);
@@ -2481,13 +2464,7 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
                             if (sf != sf) sf = sb;
                             if (sb != sb) sb = sf;
                             StiffSegment o = stiff_segment(*rv[i].stiff, sf, sb, len);
-                            double tau = o.tau;
-                            if (m < 1.0 && tau > 0) {
-                                const double u = v.tf.unit_distance;
-                                const double am = std::min(-std::expm1(-tau * u / len) * m, 1.0 - 1e-16);
-                                tau = -std::log1p(-am) * len / u;
-                            }
-                            stiff_tau = std::min<double>(kTauMax, tau);
+                            stiff_tau = std::min<double>(kTauMax, masked_depth(o.tau, m, len, v.tf.unit_distance));
                             alpha = -std::expm1(-stiff_tau);
                             stiff_c = {o.r, o.g, o.b};
                         }

@@ -13,7 +13,6 @@ TfTable sample_tf_table(const TransferFunction& tf, double slope, double interce
     t.ds = ds;
     t.unit = tf.unit_distance;
     t.sigma_cap = kOpaqueDepth / ds;
-    t.tau_stiff = -std::log1p(-kStiffOpacity) * ds / tf.unit_distance;
     if (t.n > 1) {
         const double k = (t.n - 1) / (t.hi - t.lo);
         t.k = slope * k;
@@ -46,6 +45,17 @@ TfTable sample_tf_table(const TransferFunction& tf, double slope, double interce
         t.qb[i] = t.qb[i - 1] + w * 0.5 * (t.b[i - 1] + t.b[i]);
     }
     t.any_opaque = t.opaque.back() > 0 || t.opacity.front() >= 1.0 || t.opacity.back() >= 1.0;
+    auto opaque_cell = [&](int j) { return j >= 0 && j + 1 < t.n && t.opaque[j + 1] > t.opaque[j]; };
+    t.next_opaque.assign(N, t.n);
+    t.prev_opaque.assign(N, -1);
+    for (int i = t.n - 1, next = t.n; i >= 0; --i) t.next_opaque[i] = next = opaque_cell(i) ? i : next;
+    for (int i = 0, prev = -1; i < t.n; ++i) t.prev_opaque[i] = prev = opaque_cell(i - 1) ? i : prev;
+    for (int i = 0; i < t.n; ++i) {
+        if (!(t.opacity[i] >= kStiffOpacity)) continue;
+        t.any_stiff = true;
+        t.alpha_stiff = std::min(t.alpha_stiff, t.alpha[i]);
+        t.tau_stiff = std::min(t.tau_stiff, t.tau[i]);
+    }
     return t;
 }
 
@@ -149,23 +159,13 @@ double TfTable::opaque_entry(double xf, double xb) const {
     if (!(std::abs(opaque_at(xb) - opaque_at(xf)) > 0)) return NAN;
     const double top = static_cast<double>(n - 1);
     if (xb > xf) {
-        // Beyond the top (or below the bottom, where an opaque end starts at once).
-        if (xf < 0 && opacity[0] >= 1.0) return xf;
-        // The first opaque cell at or after xf: opaque[] rises over it.
-        const int i0 = std::clamp(static_cast<int>(std::floor(xf)), 0, n - 1);
-        if (i0 < n - 1 && opacity[i0] >= 1.0 && opacity[i0 + 1] >= 1.0) return xf;
-        auto it = std::upper_bound(opaque.begin() + i0, opaque.end(), opaque[i0]);
-        if (it == opaque.end()) return std::max(xf, top);  // only the constant part beyond the top
-        return std::max(xf, static_cast<double>(it - opaque.begin() - 1));
+        if (xf < 0 && opacity[0] >= 1.0) return xf;  // the constant opaque part below the range
+        const int e = next_opaque[std::clamp(static_cast<int>(std::floor(xf)), 0, n - 1)];
+        return std::max(xf, e < n ? static_cast<double>(e) : top);  // none in range: beyond the top
     }
-    // Going down: the last opaque cell at or below xf.
     if (xf > top && opacity[n - 1] >= 1.0) return xf;
-    const int i1 = std::clamp(static_cast<int>(std::ceil(xf)), 0, n - 1);
-    if (i1 > 0 && opacity[i1] >= 1.0 && opacity[i1 - 1] >= 1.0) return xf;
-    // opaque[j] < opaque[i1] exactly for the nodes below the last opaque cell's top.
-    auto it = std::lower_bound(opaque.begin(), opaque.begin() + i1 + 1, opaque[i1]);
-    if (it == opaque.begin()) return std::min(xf, 0.0);
-    return std::min(xf, static_cast<double>(it - opaque.begin()));
+    const int e = prev_opaque[std::clamp(static_cast<int>(std::ceil(xf)), 0, n - 1)];
+    return std::min(xf, e >= 0 ? static_cast<double>(e) : 0.0);
 }
 
 StiffSegment stiff_segment(const TfTable& t, double sf, double sb, double len) {
@@ -219,6 +219,12 @@ StiffSegment stiff_segment(const TfTable& t, double sf, double sb, double len) {
         out.r = static_cast<float>(c.r), out.g = static_cast<float>(c.g), out.b = static_cast<float>(c.b);
     }
     return out;
+}
+
+double masked_depth(double tau, double m, double len, double u) {
+    if (!(m < 1.0) || !(tau > 0) || !(len > 0)) return tau;
+    const double a = std::min(-std::expm1(-tau * u / len) * m, 1.0 - 1e-16);
+    return -std::log1p(-a) * len / u;
 }
 
 }  // namespace mvr

@@ -17,6 +17,7 @@
 // step into an opaque stretch still comes out opaque.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -54,7 +55,15 @@ struct TfTable {
     std::vector<double> qr, qg, qb;
     double sigma_cap = 1;  // kOpaqueDepth / ds
     bool any_opaque = false;  // an opaque cell, or an opaque end value beyond the range
-    double tau_stiff = 0;  // -ln(1 - kStiffOpacity) ds / u: a sample at or above it is stiff
+    // Per node, for a segment's entry into an opaque stretch without a search: the first
+    // opaque cell at or after it (n: none) and the top of the last one at or below it (-1:
+    // none); cell j (nodes j, j + 1) is opaque when a = 1 at both.
+    std::vector<int> next_opaque, prev_opaque;
+    // Stiff entries (opacity >= kStiffOpacity): whether there are any, and the least
+    // full-step opacity and optical depth among them, which the kernels compare a sample's
+    // entry with (alpha_stiff for an entry's alpha, tau_stiff for its depth).
+    bool any_stiff = false;
+    float alpha_stiff = 2, tau_stiff = INFINITY;
 
     // The continuous table coordinate of a stored scalar, clamped to [0, n - 1] (the TF is
     // constant outside its range).
@@ -91,5 +100,9 @@ struct StiffSegment {
     float r = 0, g = 0, b = 0;
 };
 StiffSegment stiff_segment(const TfTable& t, double sf, double sb, double len);
+
+// A segment's optical depth tau over length len with a mask fraction m < 1 scaling its mean
+// opacity per unit distance u ("opacity times mask", as the one-sample rule does).
+double masked_depth(double tau, double m, double len, double u);
 
 }  // namespace mvr

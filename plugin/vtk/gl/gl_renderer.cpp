@@ -122,23 +122,12 @@ Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
         t.qprefix[i * 4 + 0] = static_cast<float>(s.qr[i]);
         t.qprefix[i * 4 + 1] = static_cast<float>(s.qg[i]);
         t.qprefix[i * 4 + 2] = static_cast<float>(s.qb[i]);
-        if (s.opacity[i] >= kStiffOpacity) {
-            t.stiff = true;
-            t.alpha_stiff = std::min(t.alpha_stiff, s.alpha[i]);
-            t.tau_stiff = std::min(t.tau_stiff, s.tau[i]);
-        }
+        t.opaque_near[i * 4 + 0] = static_cast<float>(s.next_opaque[i]);
+        t.opaque_near[i * 4 + 1] = static_cast<float>(s.prev_opaque[i]);
     }
-    auto opaque_cell = [&](int j) { return j >= 0 && j + 1 < t.n && s.opaque[j + 1] > s.opaque[j]; };
-    float next = static_cast<float>(t.n);
-    for (int i = t.n - 1; i >= 0; --i) {
-        if (opaque_cell(i)) next = static_cast<float>(i);
-        t.opaque_near[i * 4 + 0] = next;
-    }
-    float prev = -1;
-    for (int i = 0; i < t.n; ++i) {
-        if (opaque_cell(i - 1)) prev = static_cast<float>(i);
-        t.opaque_near[i * 4 + 1] = prev;
-    }
+    t.stiff = s.any_stiff;
+    t.alpha_stiff = s.alpha_stiff;
+    t.tau_stiff = s.tau_stiff;
     if (t.n > 1) {
         t.scale = static_cast<float>(s.k);
         t.bias = static_cast<float>(s.k0 + 0.5);
