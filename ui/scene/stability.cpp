@@ -101,7 +101,8 @@ StabilityCase slab(const std::string& name, double a, double ds, Vec3 spacing, d
 // faces and its middle (where a = 1), otherwise they sit 0.37 steps off them.
 enum class OpacityOneKind { Face, Interior, Stretch };
 
-StabilityCase opacity_one(OpacityOneKind kind, double ds, double unit, bool aligned, Integrator integrator) {
+StabilityCase opacity_one(OpacityOneKind kind, double ds, double unit, bool aligned, Integrator integrator,
+                          bool masked = false) {
     const double spacing = 0.05;
     const double L = kind == OpacityOneKind::Stretch ? 2.0 : 1.0;  // mm
     const int nz = static_cast<int>(std::lround(L / spacing)) + 1;
@@ -112,7 +113,7 @@ StabilityCase opacity_one(OpacityOneKind kind, double ds, double unit, bool alig
         if (*q == '.') *q = 'p';
     const char* kname = kind == OpacityOneKind::Face ? "face" : kind == OpacityOneKind::Interior ? "interior" : "stretch";
     c.name = std::string("opacity1_") + kname + "_ds" + ds_name + (unit != 1.0 ? "_u0p5" : "") +
-             (aligned ? "_aligned_" : "_offgrid_") + integrator_name(integrator);
+             (masked ? "_masked" : "") + (aligned ? "_aligned_" : "_offgrid_") + integrator_name(integrator);
     auto g = grid({8, 8, nz}, {spacing, spacing, spacing}, ScalarType::Float32,
                   [&](int, int, int k) { return 1000.0 * k / (nz - 1); });
     TransferFunction tf;
@@ -146,6 +147,12 @@ StabilityCase opacity_one(OpacityOneKind kind, double ds, double unit, bool alig
             break;
     }
     c.volumes = {volume(g, tf)};
+    if (masked) {
+        // A label mask that holds the whole slab (255 everywhere): the same closed form, through
+        // the masked classifiers of every path.
+        auto cs = c.volumes[0].crop.size();
+        c.volumes[0].mask = std::make_shared<const std::vector<uint8_t>>(static_cast<size_t>(cs[0]) * cs[1] * cs[2], 255);
+    }
     // The camera looks down +z; its distance to the front face is a whole number of steps
     // (aligned) or that plus 0.37 steps.
     const Vec3 focus{3.5 * spacing, 3.5 * spacing, 0.5 * L};
@@ -188,6 +195,8 @@ std::vector<StabilityCase> opacity_one_cases() {
                 for (bool aligned : {true, false}) {
                     out.push_back(opacity_one(kind, ds, 1.0, aligned, in));
                     if (kind == OpacityOneKind::Face && aligned) out.push_back(opacity_one(kind, ds, 0.5, aligned, in));
+                    if (kind != OpacityOneKind::Interior && !aligned)
+                        out.push_back(opacity_one(kind, ds, 1.0, aligned, in, true));
                 }
     return out;
 }

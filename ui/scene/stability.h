@@ -28,7 +28,8 @@ struct StabilityCase {
 
 // Transfer functions whose opacity reaches 1 (at a face, at an interior point, over a long
 // stretch), for every integrator, at several steps and unit distances, with samples on and
-// off the singular points: each against its closed form. Part of stability_suite.
+// off the singular points, with and without a label mask: each against its closed form.
+// Part of stability_suite.
 std::vector<StabilityCase> opacity_one_cases();
 
 // All cases; `quick` shrinks the slow ones (CI).
