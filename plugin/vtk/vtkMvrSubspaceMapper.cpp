@@ -285,6 +285,36 @@ void vtkMvrSubspaceMapper::AddInputDataObject(int port, vtkDataObject* data) {
     if (this->EnsureInputPort(port)) this->Superclass::AddInputDataObject(port, data);
 }
 
+void vtkMvrSubspaceMapper::SetRenderSettings(const mvr::RenderSettings& st) {
+    this->SetSampleDistance(static_cast<float>(st.sample_distance));
+    this->SetSubspaceLength(st.subspace_length);
+    this->SetSampleArray(st.sample_array);
+    this->SetOverlapMode(static_cast<int>(st.overlap));
+    this->SetTerminationOpacity(st.termination);
+    this->SetNumberOfThreads(st.threads);
+    this->SetLookupTableSize(st.lut_size);
+    this->SetIntegrator(static_cast<int>(st.integrator));
+    this->SetTolerance(st.tolerance);
+    this->SetPreintegrationTableSize(st.preintegration_size);
+}
+
+mvr::RenderSettings vtkMvrSubspaceMapper::GetRenderSettings(int w, int h) const {
+    mvr::RenderSettings st;
+    st.width = w;
+    st.height = h;
+    st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : 1.0;
+    st.subspace_length = this->SubspaceLength;
+    st.sample_array = this->SampleArray;
+    st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
+    st.termination = this->TerminationOpacity;
+    st.threads = this->NumberOfThreads;
+    st.lut_size = this->LookupTableSize;
+    st.integrator = static_cast<mvr::Integrator>(this->Integrator);
+    st.tolerance = this->Tolerance;
+    st.preintegration_size = this->PreintegrationTableSize;
+    return st;
+}
+
 void vtkMvrSubspaceMapper::ReleaseGraphicsResources(vtkWindow* win) {
     if (this->Internals->quad) {
         this->Internals->quad->ReleaseGraphicsResources(win);
@@ -368,18 +398,7 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     vtkCamera* vcam = ren->GetActiveCamera();
     mvr::Camera cam = mvr::vtkconv::camera_from_vtk(vcam);
 
-    mvr::RenderSettings st;
-    st.width = w;
-    st.height = h;
-    st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : 1.0;
-    st.subspace_length = this->SubspaceLength;
-    st.sample_array = this->SampleArray;
-    st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
-    st.termination = this->TerminationOpacity;
-    st.threads = this->NumberOfThreads;
-    st.lut_size = this->LookupTableSize;
-    st.integrator = static_cast<mvr::Integrator>(this->Integrator);
-    st.tolerance = this->Tolerance;
+    const mvr::RenderSettings st = this->GetRenderSettings(w, h);
 
     const bool gl_can = mvr::gl::supports_integrator(st.integrator);
     if (this->Backend == GL && !gl_can && !in.warned_integrator) {

@@ -45,6 +45,8 @@
 #include <vtkGPUVolumeRayCastMapper.h>
 #include <vtkSmartPointer.h>
 
+#include "plugin/core/raycaster.h"
+
 #include <map>
 #include <memory>
 #include <string>
@@ -142,6 +144,19 @@ public:
 
     /// Pre-integrated transfer function for the volume on `port` only (CPU and GL).
     void SetPreintegrated(int port, bool on);
+
+    /// Entries per axis of the pre-integration tables (RenderSettings::preintegration_size).
+    vtkSetClampMacro(PreintegrationTableSize, int, 2, 4096);
+    vtkGetMacro(PreintegrationTableSize, int);
+
+    ///@{
+    /// All render settings at once, as mvr's own renderers take them (RenderSettings; the
+    /// image size comes from the viewport and is not set here): what `mvr render --backend
+    /// gl` hands the mapper, so that no setting is lost on the way. Get: the settings a frame
+    /// of w x h pixels renders with.
+    void SetRenderSettings(const mvr::RenderSettings& st);
+    mvr::RenderSettings GetRenderSettings(int w, int h) const;
+    ///@}
     bool GetPreintegrated(int port) const;
 
     ///@{
@@ -200,15 +215,18 @@ protected:
     void RenderBlock(vtkRenderer*, vtkVolume*, unsigned int) override {}
     void PostRender(vtkRenderer*, int) override {}
 
-    int OverlapMode = Extinction;
-    int SubspaceLength = 32;
-    bool SampleArray = false;
-    double TerminationOpacity = 0.99;
-    int NumberOfThreads = 0;
+    // The render settings' defaults are RenderSettings' (plugin/core/raycaster.h), their one
+    // home; GetRenderSettings() puts them back together.
+    int OverlapMode = static_cast<int>(mvr::RenderSettings{}.overlap);
+    int SubspaceLength = mvr::RenderSettings{}.subspace_length;
+    bool SampleArray = mvr::RenderSettings{}.sample_array;
+    double TerminationOpacity = mvr::RenderSettings{}.termination;
+    int NumberOfThreads = mvr::RenderSettings{}.threads;
     int Backend = CPU;
-    int LookupTableSize = 4096;
-    int Integrator = ExponentialIntegrator;
-    double Tolerance = 1e-3;
+    int LookupTableSize = mvr::RenderSettings{}.lut_size;
+    int Integrator = static_cast<int>(mvr::RenderSettings{}.integrator);
+    double Tolerance = mvr::RenderSettings{}.tolerance;
+    int PreintegrationTableSize = mvr::RenderSettings{}.preintegration_size;
 
 private:
     vtkMvrSubspaceMapper(const vtkMvrSubspaceMapper&) = delete;

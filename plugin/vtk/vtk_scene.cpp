@@ -37,6 +37,7 @@ VtkVolumes make_vtk_volumes(const std::vector<RenderVolume>& volumes,
             mask = mask_to_vtk(*v.grid, v.crop, *v.mask);
             if (mvr_mapper) mvr_mapper->SetMaskInputData(port, mask);
         }
+        if (mvr_mapper && v.preintegrated) mvr_mapper->SetPreintegrated(port, true);
         out.masks.push_back(mask);
         auto prop = vtkSmartPointer<vtkVolumeProperty>::New();
         tf_to_vtk(v.tf, prop);

@@ -222,3 +222,57 @@ TEST(CliGl, SceneConfigAcceptsTheBackends) {
         EXPECT_EQ(mvr::parse_scene(cfg).backend, b);
     }
 }
+
+// Every render setting that changes the picture reaches the GL backend through
+// `mvr render --backend gl` (which hands the scene to the mapper): each one changes the CPU
+// picture, changes the GL picture, and the two agree. Before RenderSettings went to the mapper
+// whole, the integrator and the pre-integration table size were lost on the way (the GL
+// picture did not change).
+TEST(CliGl, EverySettingReachesTheGlBackend) {
+    struct Setting {
+        const char* tmpl;   // a scene template (kPhantom), or nullptr: sample_configs/overlapped.json
+                            // (the sample config, its own settings, options on the command line)
+        std::string extra;  // render keys, after the template's
+        std::string args;   // options of mvr render
+        std::string base;   // what the setting is compared with (render keys)
+        double max = 2.01 / 255, rmse = 0.5 / 255;
+    };
+    const std::string pre = R"(, "integrator": "preintegrated")";
+    const std::vector<Setting> settings = {
+        {kPhantom, pre, "", ""},
+        // GL takes a segment's optical depth from the bilinear n x n table, the CPU from the
+        // exact prefix integral: at 8 entries a side they differ by up to 7/255.
+        {kPhantom, pre + R"(, "preintegration_size": 8)", "", pre, 8.0 / 255, 1.0 / 255},
+        {kPhantom, R"(, "sample_distance": 4)", "", ""},
+        // Open: at a termination below 0.99 GL and CPU differ at a few pixels (as before).
+        {kPhantom, R"(, "termination": 0.9)", "", "", 20.0 / 255, 1.0 / 255},
+        {kPhantom, R"(, "lut_size": 8)", "", ""},
+        // (The overlap mode changes the overlapped phantom by 2/255 at this size; the GL
+        // stability cases overlap_* check each mode on GL against its closed form.)
+        {nullptr, "", "--integrator preintegrated", ""},
+    };
+    auto render = [&](const Setting& s, bool changed, const char* backend) {
+        std::string dir = tu::temp_dir("cli_gl_setting");
+        std::string cfg = s.tmpl ? config(dir, s.tmpl, changed ? s.extra : s.base)
+                                 : std::string(MVR_SOURCE_DIR) + "/sample_configs/overlapped.json";
+        std::string args = s.tmpl ? "" : " --size 96x80";
+        if (changed) args += " " + s.args;
+        Result r = run("render " + cfg + " -o " + dir + "/out.png --backend " + backend + args);
+        EXPECT_EQ(r.code, 0) << s.extra << s.args << ": " << r.err;
+        return mvr::read_png(dir + "/out.png");
+    };
+    for (const Setting& s : settings) {
+        const std::string what = s.extra + s.args;
+        mvr::Image cpu0 = render(s, false, "cpu"), gl0 = render(s, false, "gl");
+        mvr::Image cpu1 = render(s, true, "cpu"), gl1 = render(s, true, "gl");
+        const double cpu_change = mvr::image_error(cpu1, cpu0).max_abs;
+        const double gl_change = mvr::image_error(gl1, gl0).max_abs;
+        const mvr::ImageError agree = mvr::image_error(gl1, cpu1);
+        std::printf("[ measured ] %s: change cpu %.0f/255 gl %.0f/255, gl vs cpu max %.2f/255 rmse %.3f/255\n",
+                    what.c_str(), cpu_change * 255, gl_change * 255, agree.max_abs * 255, agree.rmse * 255);
+        EXPECT_GT(cpu_change, 4.0 / 255) << what << ": the setting does not change the CPU picture";
+        EXPECT_GT(gl_change, 4.0 / 255) << what << ": the setting is lost on the way to GL";
+        EXPECT_LE(agree.max_abs, s.max) << what << ": " << agree.str();
+        EXPECT_LE(agree.rmse, s.rmse) << what << ": " << agree.str();
+    }
+}

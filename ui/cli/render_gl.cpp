@@ -84,12 +84,8 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
     win->AddRenderer(ren);
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     mapper->SetBackendToGL();
-    mapper->SetSampleDistance(static_cast<float>(st.sample_distance));
-    mapper->SetSubspaceLength(st.subspace_length);
-    mapper->SetOverlapMode(static_cast<int>(st.overlap));
-    mapper->SetTerminationOpacity(st.termination);
-    mapper->SetLookupTableSize(st.lut_size);
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
+    mapper->SetRenderSettings(st);  // every setting, the integrator and the table sizes included
+    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);  // (per-volume pre-integration too)
     ren->AddVolume(parts.multi);
     vtkconv::camera_to_vtk(s.camera, ren->GetActiveCamera());
     ren->ResetCameraClippingRange();
