@@ -586,16 +586,7 @@ Lut build_lut(const TransferFunction& tf, const Grid& g, double ds, int n, bool 
     return L;
 }
 
-void check_settings(const RenderSettings& st) {
-    if (st.width <= 0 || st.height <= 0 || st.width > 16384 || st.height > 16384)
-        fail("render: image size " + std::to_string(st.width) + "x" + std::to_string(st.height) +
-             " is out of range (1..16384)");
-    if (!(st.sample_distance > 0) || !std::isfinite(st.sample_distance))
-        fail("render: sample distance must be a positive number");
-    if (st.subspace_length < 1 || st.subspace_length > 4096)
-        fail("render: subspace length K must be 1..4096, got " +
-             std::to_string(st.subspace_length));
-}
+void check_settings(const RenderSettings& st) { st.validate("render"); }
 
 // The camera frame exactly as RayGenerator builds it.
 struct Frame {
@@ -2505,6 +2496,23 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
         },
         {});
     return img;
+}
+
+void RenderSettings::validate(const std::string& who) const {
+    if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
+        fail(who + ": image size " + std::to_string(width) + "x" + std::to_string(height) +
+             " is out of range (1..16384)");
+    if (!(sample_distance > 0) || !std::isfinite(sample_distance))
+        fail(who + ": sample distance must be a positive number");
+    if (subspace_length < 1 || subspace_length > 4096)
+        fail(who + ": subspace length K must be 1..4096, got " + std::to_string(subspace_length));
+    if (lut_size < 1) fail(who + ": table size must be positive, got " + std::to_string(lut_size));
+    if (preintegration_size < 1)
+        fail(who + ": pre-integration table size must be positive, got " + std::to_string(preintegration_size));
+    if (!(termination >= 0 && termination <= 1))
+        fail(who + ": termination opacity must be in [0, 1]");
+    if (!(tolerance > 0) || !std::isfinite(tolerance)) fail(who + ": tolerance must be a positive number");
+    if (threads < 0) fail(who + ": thread count must not be negative");
 }
 
 }  // namespace mvr

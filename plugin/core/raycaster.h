@@ -64,6 +64,11 @@ struct RenderSettings {
     // is the same either way. The GLSL backend always uses the sample array (combining per
     // step in registers measured no faster on llvmpipe).
     bool sample_array = false;
+
+    // Fails (mvr::Error, the message starting with `who`) where a value is out of range: the
+    // one check every renderer runs (the CPU's, the GLSL backend's), after the scene parser
+    // and the CLI have said where a bad value came from.
+    void validate(const std::string& who = "render") const;
 };
 
 struct RenderStats {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "plugin/base/error.h"
 #include "plugin/core/raycaster.h"
 
 using namespace mvr;
@@ -486,4 +487,33 @@ TEST(Masks, OpacityFollowsTheInterpolatedMask) {
     EXPECT_NEAR(im.pixel(1, 1)[3], 1 - T, 2e-3);
     Image ref = render_reference({v}, cam, st);
     EXPECT_NEAR(ref.pixel(1, 1)[3], 1 - T, 5e-4);
+}
+
+// One check of the settings for every renderer: each bound fails with the caller's name and
+// what is wrong; the defaults pass.
+TEST(RenderSettings, ValidateNamesTheBadValue) {
+    EXPECT_NO_THROW(RenderSettings{}.validate());
+    auto fails = [](void (*edit)(RenderSettings&), const char* what) {
+        RenderSettings st;
+        edit(st);
+        try {
+            st.validate("GL backend");
+        } catch (const Error& e) {
+            const std::string m = e.what();
+            EXPECT_NE(m.find("GL backend: "), std::string::npos) << m;
+            EXPECT_NE(m.find(what), std::string::npos) << m;
+            return;
+        }
+        ADD_FAILURE() << "accepted: " << what;
+    };
+    fails([](RenderSettings& s) { s.width = 0; }, "image size");
+    fails([](RenderSettings& s) { s.height = 20000; }, "image size");
+    fails([](RenderSettings& s) { s.sample_distance = 0; }, "sample distance");
+    fails([](RenderSettings& s) { s.sample_distance = NAN; }, "sample distance");
+    fails([](RenderSettings& s) { s.subspace_length = 0; }, "subspace length");
+    fails([](RenderSettings& s) { s.lut_size = 0; }, "table size");
+    fails([](RenderSettings& s) { s.preintegration_size = 0; }, "pre-integration table size");
+    fails([](RenderSettings& s) { s.termination = 1.5; }, "termination");
+    fails([](RenderSettings& s) { s.tolerance = -1; }, "tolerance");
+    fails([](RenderSettings& s) { s.threads = -2; }, "thread count");
 }

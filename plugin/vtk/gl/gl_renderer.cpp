@@ -695,9 +695,7 @@ void GlRenderer::prepare(vtkOpenGLRenderWindow* win, const std::vector<RenderVol
     if (!win) fail("GL backend: no OpenGL render window");
     if (!supports_integrator(st.integrator))
         fail(std::string("GL backend: no ") + integrator_name(st.integrator) + " integrator (CPU only)");
-    if (!(st.sample_distance > 0) || !std::isfinite(st.sample_distance))
-        fail("GL backend: sample distance must be a positive number");
-    if (st.lut_size < 1) fail("GL backend: table size must be positive");
+    st.validate("GL backend");
     m.bind_context(win);
     m.settings = st;
 
