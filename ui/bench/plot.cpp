@@ -24,6 +24,7 @@ std::string tick_label(double v) {
 std::vector<double> ticks(double lo, double hi, bool log) {
     std::vector<double> t;
     if (log) {
+        if (!(lo > 0 && hi > lo && std::isfinite(hi))) return {lo, hi};
         // Powers of ten; over less than three decades also 2 and 5 times them.
         bool fine = std::log10(hi / lo) < 3;
         for (double e = std::floor(std::log10(lo)); e <= std::ceil(std::log10(hi)); e += 1)
@@ -37,7 +38,13 @@ std::vector<double> ticks(double lo, double hi, bool log) {
     double span = hi - lo, step = std::pow(10.0, std::floor(std::log10(span / 5)));
     if (span / step > 10) step *= 2;
     if (span / step > 10) step *= 2.5;
-    for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * span; v += step) t.push_back(v);
+    if (!(step > 0) || !std::isfinite(step)) return {lo, hi};
+    const double first = std::ceil(lo / step) * step;
+    for (int i = 0; i < 64; ++i) {  // at most about 10 by the steps above
+        const double v = first + i * step;
+        if (v > hi + 1e-9 * span) break;
+        t.push_back(v);
+    }
     return t;
 }
 
@@ -59,13 +66,18 @@ void write_plot(const Plot& p, const std::string& path) {
             if ((p.log_x && !(x > 0)) || (p.log_y && !(y > 0)) || !std::isfinite(x) || !std::isfinite(y)) continue;
             xlo = std::min(xlo, x), xhi = std::max(xhi, x), ylo = std::min(ylo, y), yhi = std::max(yhi, y);
         }
-    if (!(xlo <= xhi)) xlo = 0, xhi = 1;
-    if (!(ylo <= yhi)) ylo = 0, yhi = 1;
+    // No point to show: an empty frame of 0..1 (1..10 on a log axis).
+    if (!(xlo <= xhi)) xlo = p.log_x ? 1 : 0, xhi = p.log_x ? 10 : 1;
+    if (!(ylo <= yhi)) ylo = p.log_y ? 1 : 0, yhi = p.log_y ? 10 : 1;
     auto widen = [](double& lo, double& hi, bool log) {
         if (log) {
             lo /= 1.3, hi *= 1.3;
         } else {
-            double m = (hi - lo) * 0.06 + (hi == lo ? 1 : 0);
+            // A range of one value (or one that rounding made a hair wide) gets a margin
+            // of its own size: else the ticks' step would be below the values' resolution.
+            const double scale = std::max({1.0, std::fabs(lo), std::fabs(hi)});
+            double m = (hi - lo) * 0.06;
+            if (!(m > 1e-9 * scale)) m = 0.05 * scale;
             lo -= m, hi += m;
         }
     };
