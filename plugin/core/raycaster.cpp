@@ -24,44 +24,6 @@
 
 namespace mvr {
 
-const char* overlap_name(OverlapMode m) {
-    switch (m) {
-        case OverlapMode::Sequential: return "sequential";
-        case OverlapMode::Weighted: return "weighted";
-        case OverlapMode::Extinction: return "extinction";
-    }
-    return "?";
-}
-
-const char* integrator_name(Integrator i) {
-    switch (i) {
-        case Integrator::Exponential: return "exponential";
-        case Integrator::Preintegrated: return "preintegrated";
-        case Integrator::Trapezoid: return "trapezoid";
-        case Integrator::Adaptive: return "adaptive";
-    }
-    return "?";
-}
-
-bool parse_integrator(const std::string& s, Integrator* out) {
-    for (Integrator i : {Integrator::Exponential, Integrator::Preintegrated, Integrator::Trapezoid,
-                         Integrator::Adaptive})
-        if (s == integrator_name(i)) {
-            *out = i;
-            return true;
-        }
-    return false;
-}
-
-bool parse_overlap(const std::string& s, OverlapMode* out) {
-    for (OverlapMode m : {OverlapMode::Sequential, OverlapMode::Weighted, OverlapMode::Extinction})
-        if (s == overlap_name(m)) {
-            *out = m;
-            return true;
-        }
-    return false;
-}
-
 std::string RenderStats::str() const {
     char buf[512];
     std::snprintf(buf, sizeof buf,
@@ -2496,23 +2458,6 @@ Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& c
         },
         {});
     return img;
-}
-
-void RenderSettings::validate(const std::string& who) const {
-    if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
-        fail(who + ": image size " + std::to_string(width) + "x" + std::to_string(height) +
-             " is out of range (1..16384)");
-    if (!(sample_distance > 0) || !std::isfinite(sample_distance))
-        fail(who + ": sample distance must be a positive number");
-    if (subspace_length < 1 || subspace_length > 4096)
-        fail(who + ": subspace length K must be 1..4096, got " + std::to_string(subspace_length));
-    if (lut_size < 1) fail(who + ": table size must be positive, got " + std::to_string(lut_size));
-    if (preintegration_size < 1)
-        fail(who + ": pre-integration table size must be positive, got " + std::to_string(preintegration_size));
-    if (!(termination >= 0 && termination <= 1))
-        fail(who + ": termination opacity must be in [0, 1]");
-    if (!(tolerance > 0) || !std::isfinite(tolerance)) fail(who + ": tolerance must be a positive number");
-    if (threads < 0) fail(who + ": thread count must not be negative");
 }
 
 }  // namespace mvr

@@ -20,56 +20,11 @@
 #include <vector>
 
 #include "plugin/core/camera.h"
+#include "plugin/core/render_settings.h"
 #include "plugin/core/image.h"
 #include "plugin/core/volume.h"
 
 namespace mvr {
-
-enum class OverlapMode { Sequential, Weighted, Extinction };
-const char* overlap_name(OverlapMode m);
-bool parse_overlap(const std::string& s, OverlapMode* out);
-
-// How the ray integral is approximated between samples (issue 6):
-// - exponential: one classified sample per step, alpha = 1 - exp(-sigma ds) over the segment
-//   the sample owns (the default; a midpoint rule: second order for a smooth TF, first order
-//   at a step in the TF);
-// - preintegrated: every volume pre-integrated (RenderVolume::preintegrated turns it on per
-//   volume): each segment looked up by the scalars at its two ends;
-// - trapezoid: the optical depth of each segment by the trapezoid rule over its two ends;
-// - adaptive: error-controlled steps (RenderSettings::tolerance) instead of the fixed grid.
-// Segment rules (preintegrated, trapezoid) use the same samples and segments as exponential:
-// sample k owns [t_k - ds/2, t_k + ds/2] clipped to the volume, and its front and back
-// scalars are taken at that segment's ends.
-enum class Integrator { Exponential, Preintegrated, Trapezoid, Adaptive };
-const char* integrator_name(Integrator i);
-bool parse_integrator(const std::string& s, Integrator* out);
-
-struct RenderSettings {
-    int width = 512, height = 512;
-    double sample_distance = 1.0;  // ds, world units (mm)
-    int subspace_length = 32;      // K, samples per subspace
-    OverlapMode overlap = OverlapMode::Extinction;
-    double termination = 0.99;  // stop a ray when its opacity reaches this
-    int threads = 0;            // 0: all hardware threads
-    int lut_size = 4096;        // transfer-function table entries per volume
-    Integrator integrator = Integrator::Exponential;
-    // Adaptive integrator: the largest error (linear RGBA, per pixel) the user accepts.
-    double tolerance = 1e-3;
-    int preintegration_size = 256;  // pre-integration table entries per axis
-    // CPU: the paper's method for every ray, subspaces of K samples with a sample array where
-    // volumes overlap. Off (the default): rays are traced in packets (one ray per vector
-    // lane) where the scene allows it (exponential integrator, every volume on the vector
-    // path, one voxel type), which combine the samples of one point at once by the overlap
-    // mode, with no array and no K; other scenes go ray by ray through subspaces. The picture
-    // is the same either way. The GLSL backend always uses the sample array (combining per
-    // step in registers measured no faster on llvmpipe).
-    bool sample_array = false;
-
-    // Fails (mvr::Error, the message starting with `who`) where a value is out of range: the
-    // one check every renderer runs (the CPU's, the GLSL backend's), after the scene parser
-    // and the CLI have said where a bad value came from.
-    void validate(const std::string& who = "render") const;
-};
 
 struct RenderStats {
     uint64_t pixels_traced = 0;     // pixels inside the projected volume boxes

@@ -178,6 +178,8 @@ struct vtkMvrSubspaceMapperInternals {
     bool warned_fallback = false;
     bool warned_integrator = false;
     std::set<int> preintegrated;  // ports
+    std::vector<mvr::RenderVolume> own;  // SetVolumes(): rendered instead of the ports
+    vtkSmartPointer<vtkImageData> placeholder;  // port 0's input while `own` is set and it had none
 };
 
 vtkStandardNewMacro(vtkMvrSubspaceMapper);
@@ -285,6 +287,42 @@ void vtkMvrSubspaceMapper::AddInputDataObject(int port, vtkDataObject* data) {
     if (this->EnsureInputPort(port)) this->Superclass::AddInputDataObject(port, data);
 }
 
+void vtkMvrSubspaceMapper::SetVolumes(std::vector<mvr::RenderVolume> volumes) {
+    auto& in = *this->Internals;
+    in.own = std::move(volumes);
+    const bool on_port = in.placeholder && this->GetNumberOfInputConnections(0) > 0 &&
+                         this->GetInputDataObject(0, 0) == in.placeholder;
+    if (!in.own.empty() && this->GetNumberOfInputConnections(0) == 0) {
+        in.placeholder = vtkSmartPointer<vtkImageData>::New();
+        in.placeholder->SetDimensions(1, 1, 1);
+        in.placeholder->AllocateScalars(VTK_UNSIGNED_CHAR, 1);
+        this->Superclass::SetInputDataObject(0, in.placeholder);
+    } else if (in.own.empty() && on_port) {
+        this->Superclass::SetInputDataObject(0, nullptr);
+        in.placeholder = nullptr;
+    }
+    this->Modified();
+}
+
+const std::vector<mvr::RenderVolume>& vtkMvrSubspaceMapper::GetVolumes() const {
+    return this->Internals->own;
+}
+
+double* vtkMvrSubspaceMapper::GetBounds() {
+    const auto& own = this->Internals->own;
+    if (own.empty()) return this->Superclass::GetBounds();
+    mvr::Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+    for (const auto& v : own) {
+        mvr::Vec3 a, b;
+        v.world_bounds(&a, &b);
+        lo = {std::min(lo.x, a.x), std::min(lo.y, a.y), std::min(lo.z, a.z)};
+        hi = {std::max(hi.x, b.x), std::max(hi.y, b.y), std::max(hi.z, b.z)};
+    }
+    const double box[6] = {lo.x, hi.x, lo.y, hi.y, lo.z, hi.z};
+    std::copy(box, box + 6, this->Bounds);
+    return this->Bounds;
+}
+
 void vtkMvrSubspaceMapper::SetRenderSettings(const mvr::RenderSettings& st) {
     this->SetSampleDistance(static_cast<float>(st.sample_distance));
     this->SetSubspaceLength(st.subspace_length);
@@ -302,7 +340,7 @@ mvr::RenderSettings vtkMvrSubspaceMapper::GetRenderSettings(int w, int h) const 
     mvr::RenderSettings st;
     st.width = w;
     st.height = h;
-    st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : 1.0;
+    st.sample_distance = this->SampleDistance > 0 ? this->SampleDistance : mvr::RenderSettings{}.sample_distance;
     st.subspace_length = this->SubspaceLength;
     st.sample_array = this->SampleArray;
     st.overlap = static_cast<mvr::OverlapMode>(this->OverlapMode);
@@ -342,7 +380,16 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     std::vector<Unsupported> unsupported = mapper_unsupported(this);
 
     std::vector<mvr::RenderVolume> volumes;
-    for (int port = 0; port < this->GetNumberOfInputPorts(); ++port) {
+    if (!in.own.empty()) {  // SetVolumes(): mvr's own volumes, placed by the vtkVolume
+        if (vol->GetVisibility()) {
+            const mvr::Mat4 place = mvr::vtkconv::mat_from_vtk(vol->GetMatrix());
+            for (const mvr::RenderVolume& v : in.own) {
+                volumes.push_back(v);
+                volumes.back().transform = place * v.transform;
+            }
+        }
+    }
+    for (int port = 0; in.own.empty() && port < this->GetNumberOfInputPorts(); ++port) {
         if (this->GetNumberOfInputConnections(port) < 1) continue;
         vtkVolume* pv = multi ? multi->GetVolume(port) : (port == 0 ? vol : nullptr);
         if (!pv || !pv->GetVisibility() || !pv->GetProperty()) continue;

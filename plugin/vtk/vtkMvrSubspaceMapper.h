@@ -86,7 +86,7 @@ public:
 
     ///@{
     /// Transfer-function table entries per volume (default 4096), both backends.
-    vtkSetClampMacro(LookupTableSize, int, 2, 1 << 20);
+    vtkSetClampMacro(LookupTableSize, int, mvr::SettingLimits::kMinTable, mvr::SettingLimits::kMaxTable);
     vtkGetMacro(LookupTableSize, int);
     ///@}
 
@@ -114,7 +114,7 @@ public:
 
     ///@{
     /// Samples per subspace, K (default 32).
-    vtkSetClampMacro(SubspaceLength, int, 1, 4096);
+    vtkSetClampMacro(SubspaceLength, int, 1, mvr::SettingLimits::kMaxSubspace);
     vtkGetMacro(SubspaceLength, int);
     ///@}
 
@@ -138,7 +138,7 @@ public:
     enum { ExponentialIntegrator = 0, PreintegratedIntegrator, TrapezoidIntegrator, AdaptiveIntegrator };
     vtkSetClampMacro(Integrator, int, ExponentialIntegrator, AdaptiveIntegrator);
     vtkGetMacro(Integrator, int);
-    vtkSetClampMacro(Tolerance, double, 1e-9, 0.5);
+    vtkSetClampMacro(Tolerance, double, 1e-9, 0.5);  // within the rule, (0, 1)
     vtkGetMacro(Tolerance, double);
     ///@}
 
@@ -146,7 +146,8 @@ public:
     void SetPreintegrated(int port, bool on);
 
     /// Entries per axis of the pre-integration tables (RenderSettings::preintegration_size).
-    vtkSetClampMacro(PreintegrationTableSize, int, 2, 4096);
+    vtkSetClampMacro(PreintegrationTableSize, int, mvr::SettingLimits::kMinPreintegration,
+                     mvr::SettingLimits::kMaxPreintegration);
     vtkGetMacro(PreintegrationTableSize, int);
 
     ///@{
@@ -160,14 +161,36 @@ public:
     bool GetPreintegrated(int port) const;
 
     ///@{
-    /// Opacity at which a ray stops (default 0.99).
-    vtkSetClampMacro(TerminationOpacity, double, 0.0, 1.0);
+    /**
+     * mvr's own volumes (plugin/core/volume.h), as `mvr render`, the bench and the viewer hold
+     * them: while any are set, the mapper renders these instead of its input ports, nothing
+     * converted to VTK objects and back. Each keeps its transfer function, mask, crop box,
+     * interpolation and per-volume pre-integration; its transform is placed by the vtkVolume's
+     * matrix (identity by default). The vtkVolume or vtkMultiVolume that holds this mapper
+     * needs no input and its vtkVolumeProperty is not used (VTK draws a volume only when its
+     * mapper has an input: where port 0 has none, the mapper connects a one-voxel placeholder
+     * image there, and takes it away again with the volumes). The render settings are the
+     * mapper's (SetRenderSettings). An empty vector returns to the input ports. A Grid is
+     * recognised by its address: set the volumes again after changing voxels in place.
+     */
+    void SetVolumes(std::vector<mvr::RenderVolume> volumes);
+    const std::vector<mvr::RenderVolume>& GetVolumes() const;
+    ///@}
+
+    /// The world bounds of the volumes set by SetVolumes() (before the vtkVolume's matrix),
+    /// else the input's, as VTK's.
+    using vtkGPUVolumeRayCastMapper::GetBounds;
+    double* GetBounds() override;
+
+    ///@{
+    /// Opacity at which a ray stops (default 0.99; (0, 1]).
+    vtkSetClampMacro(TerminationOpacity, double, 1e-6, 1.0);
     vtkGetMacro(TerminationOpacity, double);
     ///@}
 
     ///@{
     /// Host threads for the CPU backend; 0 = all (default).
-    vtkSetClampMacro(NumberOfThreads, int, 0, 1024);
+    vtkSetClampMacro(NumberOfThreads, int, 0, mvr::SettingLimits::kMaxThreads);
     vtkGetMacro(NumberOfThreads, int);
     ///@}
 

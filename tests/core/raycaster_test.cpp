@@ -493,27 +493,69 @@ TEST(Masks, OpacityFollowsTheInterpolatedMask) {
 // what is wrong; the defaults pass.
 TEST(RenderSettings, ValidateNamesTheBadValue) {
     EXPECT_NO_THROW(RenderSettings{}.validate());
-    auto fails = [](void (*edit)(RenderSettings&), const char* what) {
+    auto fails = [](void (*edit)(RenderSettings&), const char* key) {
         RenderSettings st;
         edit(st);
+        auto p = st.problem();
+        ASSERT_TRUE(p.has_value()) << "accepted: " << key;
+        EXPECT_EQ(p->key, key);
         try {
             st.validate("GL backend");
         } catch (const Error& e) {
             const std::string m = e.what();
-            EXPECT_NE(m.find("GL backend: "), std::string::npos) << m;
-            EXPECT_NE(m.find(what), std::string::npos) << m;
+            EXPECT_NE(m.find("GL backend: render setting "), std::string::npos) << m;
+            EXPECT_NE(m.find(key), std::string::npos) << m;
+            EXPECT_NE(m.find(", got "), std::string::npos) << "says the bad value: " << m;
             return;
         }
-        ADD_FAILURE() << "accepted: " << what;
+        ADD_FAILURE() << "validate() accepted: " << key;
     };
-    fails([](RenderSettings& s) { s.width = 0; }, "image size");
-    fails([](RenderSettings& s) { s.height = 20000; }, "image size");
-    fails([](RenderSettings& s) { s.sample_distance = 0; }, "sample distance");
-    fails([](RenderSettings& s) { s.sample_distance = NAN; }, "sample distance");
-    fails([](RenderSettings& s) { s.subspace_length = 0; }, "subspace length");
-    fails([](RenderSettings& s) { s.lut_size = 0; }, "table size");
-    fails([](RenderSettings& s) { s.preintegration_size = 0; }, "pre-integration table size");
+    fails([](RenderSettings& s) { s.width = 0; }, "size");
+    fails([](RenderSettings& s) { s.height = 20000; }, "size");
+    fails([](RenderSettings& s) { s.sample_distance = 0; }, "sample_distance");
+    fails([](RenderSettings& s) { s.sample_distance = NAN; }, "sample_distance");
+    fails([](RenderSettings& s) { s.sample_distance = INFINITY; }, "sample_distance");
+    fails([](RenderSettings& s) { s.subspace_length = 0; }, "subspace_length");
+    fails([](RenderSettings& s) { s.subspace_length = 4097; }, "subspace_length");
+    fails([](RenderSettings& s) { s.lut_size = 1; }, "lut_size");
+    fails([](RenderSettings& s) { s.preintegration_size = 1; }, "preintegration_size");
+    fails([](RenderSettings& s) { s.preintegration_size = 4097; }, "preintegration_size");
     fails([](RenderSettings& s) { s.termination = 1.5; }, "termination");
+    fails([](RenderSettings& s) { s.termination = 0; }, "termination");
     fails([](RenderSettings& s) { s.tolerance = -1; }, "tolerance");
-    fails([](RenderSettings& s) { s.threads = -2; }, "thread count");
+    fails([](RenderSettings& s) { s.tolerance = 1; }, "tolerance");
+    fails([](RenderSettings& s) { s.threads = -2; }, "threads");
+    fails([](RenderSettings& s) { s.threads = 5000; }, "threads");
+}
+
+// The scene config and the command line give some settings; the rest keep RenderSettings'
+// defaults (their one home), and the later input wins.
+TEST(RenderSettings, InputResolvesOverTheDefaults) {
+    RenderSettingsInput none;
+    const RenderSettings d;
+    RenderSettings r = none.resolve();
+    EXPECT_EQ(r.width, d.width);
+    EXPECT_EQ(r.sample_distance, d.sample_distance);
+    EXPECT_EQ(r.lut_size, d.lut_size);
+    EXPECT_EQ(none.resolve(0.25).sample_distance, 0.25) << "a scene's default step";
+
+    RenderSettingsInput config, cli;
+    config.sample_distance = 2.0;
+    config.lut_size = 64;
+    config.integrator = Integrator::Preintegrated;
+    cli.sample_distance = 0.5;
+    cli.threads = 1;
+    config.merge(cli);
+    r = config.resolve(0.25);
+    EXPECT_EQ(r.sample_distance, 0.5) << "the command line wins, and a given step beats the scene's";
+    EXPECT_EQ(r.lut_size, 64);
+    EXPECT_EQ(r.threads, 1);
+    EXPECT_EQ(r.integrator, Integrator::Preintegrated);
+    EXPECT_EQ(r.preintegration_size, d.preintegration_size);
+
+    RenderSettingsInput bad;
+    bad.lut_size = 1;
+    ASSERT_TRUE(bad.problem().has_value());
+    EXPECT_EQ(bad.problem()->key, "lut_size");
+    EXPECT_THROW(bad.resolve(), Error);
 }

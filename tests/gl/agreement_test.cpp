@@ -210,7 +210,6 @@ Scene cubes(int count, int size, double gap, OverlapMode mode, int px = 96) {
     d.camera.azimuth = 30;
     d.camera.elevation = 20;
     d.render.sample_distance = 2.0;
-    d.sample_distance_given = true;
     // Thick samples: where cubes overlap, one sample of each meets in a slot with a large
     // opacity, which is where the overlap modes differ most.
     Scene s = build_scene(d);

@@ -85,7 +85,7 @@ class GlTest : public ::testing::Test {
 inline SceneDesc small_config(const std::string& name, int height = 112, int phantom = 56,
                               int cubes = 36) {
     SceneDesc d = parse_scene(mvr::testing::source_path("sample_configs/" + name + ".json"));
-    double aspect = static_cast<double>(d.render.width) / d.render.height;
+    double aspect = static_cast<double>(d.render.resolve().width) / d.render.resolve().height;
     d.render.height = height;
     d.render.width = static_cast<int>(std::lround(height * aspect));
     if (d.data.kind == DataDesc::Kind::Phantom) d.data.phantom.size = phantom;

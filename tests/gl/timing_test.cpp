@@ -36,7 +36,7 @@ TEST_F(GlTest, TimingAgainstCpu) {
     }
     for (const std::string& name : names) {
         SceneDesc d = parse_scene(mvr::testing::source_path("sample_configs/" + name + ".json"));
-        double aspect = static_cast<double>(d.render.width) / d.render.height;
+        double aspect = static_cast<double>(d.render.resolve().width) / d.render.resolve().height;
         d.render.height = height;
         d.render.width = static_cast<int>(std::lround(height * aspect));
         Scene s = build_scene(d);
@@ -55,7 +55,7 @@ TEST_F(GlTest, TimingAgainstCpu) {
             gl_best = std::min(gl_best, g);
         }
         char size[32];
-        std::snprintf(size, sizeof size, "%dx%d", d.render.width, d.render.height);
+        std::snprintf(size, sizeof size, "%dx%d", *d.render.width, *d.render.height);
         std::printf("%-20s %9s %9.1f %9.1f %10.2f %9.2g\n", name.c_str(), size, cpu_best * 1e3,
                     gl_best * 1e3, gl_best / cpu_best, image_error(gl, cpu).max_abs);
     }

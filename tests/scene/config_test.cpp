@@ -59,7 +59,7 @@ TEST(Config, DefaultSceneIsTheSampleConfig) {
         EXPECT_EQ(a.tissues[i].name, b.tissues[i].name);
         EXPECT_EQ(a.tissues[i].labels, b.tissues[i].labels);
     }
-    EXPECT_EQ(a.render.width, b.render.width);
+    EXPECT_EQ(a.render.resolve().width, b.render.resolve().width);
     EXPECT_EQ(a.camera.elevation, b.camera.elevation);
 }
 
@@ -111,9 +111,9 @@ TEST(Config, IntegratorSettings) {
   "render": {"integrator": "adaptive", "tolerance": 0.002, "preintegration_size": 128}
 })");
     SceneDesc d = parse_scene(path);
-    EXPECT_EQ(d.render.integrator, Integrator::Adaptive);
-    EXPECT_DOUBLE_EQ(d.render.tolerance, 0.002);
-    EXPECT_EQ(d.render.preintegration_size, 128);
+    EXPECT_EQ(*d.render.integrator, Integrator::Adaptive);
+    EXPECT_DOUBLE_EQ(*d.render.tolerance, 0.002);
+    EXPECT_EQ(*d.render.preintegration_size, 128);
     d.render.integrator = Integrator::Exponential;
     Scene s = build_scene(d);
     ASSERT_EQ(s.plan.volumes.size(), 2u);

@@ -37,7 +37,7 @@ const Case kCases[] = {
 Image render_small(const std::string& config, float bg[3]) {
     SceneDesc d = parse_scene(tu::source_path("sample_configs/" + config + ".json"));
     // Small and fast, same aspect as the config.
-    double aspect = static_cast<double>(d.render.width) / d.render.height;
+    double aspect = static_cast<double>(d.render.resolve().width) / d.render.resolve().height;
     d.render.height = 128;
     d.render.width = static_cast<int>(std::lround(128 * aspect));
     if (d.data.kind == DataDesc::Kind::Phantom) d.data.phantom.size = 64;

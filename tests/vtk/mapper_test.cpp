@@ -213,6 +213,69 @@ TEST_F(MapperTest, TissueMasksMatchMvrRender) {
     EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
 }
 
+// mvr's own volumes handed to the mapper (SetVolumes: what `mvr render --backend gl`, the
+// bench and the viewer do) render with no input ports, on both backends, with every setting
+// and per-volume property (masks, pre-integration of one volume, the table size), placed by
+// the holding vtkVolume's matrix.
+TEST_F(MapperTest, OwnVolumesRenderWithoutInputPorts) {
+    SceneDesc d = default_scene();
+    d.data.phantom.size = 64;
+    d.render.width = d.render.height = 96;
+    d.render.lut_size = 64;
+    Scene s = build_scene(d);
+    ASSERT_GE(s.plan.volumes.size(), 3u);
+    s.plan.volumes[1].preintegrated = true;
+    Image expect = opaque(render_scene(s));
+    std::vector<RenderVolume> moved = s.plan.volumes;
+    for (auto& v : moved) v.transform = Mat4::translate({12, 0, 0}) * v.transform;
+    Image expect_moved = opaque(render_cpu(moved, s.camera, s.plan.settings));
+    ASSERT_GT(image_error(expect, expect_moved).max_abs, 0.2) << "the move shows";
+    for (int backend : {vtkMvrSubspaceMapper::CPU, vtkMvrSubspaceMapper::GL}) {
+        SCOPED_TRACE(backend == vtkMvrSubspaceMapper::CPU ? "cpu" : "gl");
+        Window w(96, 96);
+        auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+        mapper->SetBackend(backend);
+        mapper->SetRenderSettings(s.plan.settings);
+        mapper->SetVolumes(s.plan.volumes);
+        ASSERT_EQ(mapper->GetVolumes().size(), s.plan.volumes.size());
+        Vec3 lo, hi, a, b;
+        s.plan.volumes[0].world_bounds(&lo, &hi);
+        for (const auto& v : s.plan.volumes) {
+            v.world_bounds(&a, &b);
+            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], a[k]), hi[k] = std::max(hi[k], b[k]);
+        }
+        const double* bounds = mapper->GetBounds();
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_DOUBLE_EQ(bounds[2 * k], lo[k]);
+            EXPECT_DOUBLE_EQ(bounds[2 * k + 1], hi[k]);
+        }
+        vtkNew<vtkVolume> holder;
+        holder->SetMapper(mapper);
+        w.ren->AddVolume(holder);
+        vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+        w.ren->ResetCameraClippingRange();
+        Image got = w.grab();
+        EXPECT_EQ(mapper->GetLastBackend(), backend);
+        ImageError e = image_error(got, expect);
+        EXPECT_LE(e.max_abs, (backend == vtkMvrSubspaceMapper::CPU ? 2.01 : 3.01) / 255) << e.str();
+        EXPECT_LE(e.rmse, 0.5 / 255) << e.str();
+        size_t lit = 0;
+        for (size_t p = 0; p < got.pixel_count(); ++p) lit += got.rgba[p * 4] + got.rgba[p * 4 + 1] > 0.1f;
+        EXPECT_GT(lit, got.pixel_count() / 20) << "the phantom is drawn";
+
+        holder->SetPosition(12, 0, 0);
+        w.ren->ResetCameraClippingRange();
+        e = image_error(w.grab(), expect_moved);
+        EXPECT_LE(e.max_abs, (backend == vtkMvrSubspaceMapper::CPU ? 2.01 : 3.01) / 255) << "moved: " << e.str();
+
+        // The placeholder input VTK needs to draw the volume goes with the volumes.
+        EXPECT_EQ(mapper->GetNumberOfInputConnections(0), 1);
+        mapper->SetVolumes({});
+        EXPECT_EQ(mapper->GetNumberOfInputConnections(0), 0);
+        w.ren->RemoveVolume(holder);
+    }
+}
+
 TEST_F(MapperTest, IntegratorsAndPerPortPreintegrationReachTheKernel) {
     // Step transfer functions (where pre-integration matters), one port pre-integrated.
     Scene s = cubes_scene(2, 40, -0.3, 128);

@@ -298,18 +298,16 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
             rep.rows.push_back(r);
             cpu_frames((o.frames + 2) / 3);
         }
-        if (o.runs("mvr-gl")) {  // mvr's GL backend: the mapper in a VTK window, like VTK's own
+        if (o.runs("mvr-gl")) {  // mvr's GL backend: the mapper in a VTK window, timed like VTK's own
             BenchRow r = row("mvr-gl");
             VtkRig rig(o.width, o.height);
             auto m = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
             m->SetBackendToGL();
-            m->SetSampleDistance(static_cast<float>(st.sample_distance));
-            m->SetSubspaceLength(st.subspace_length);
-            m->SetSampleArray(st.sample_array);
-            m->SetOverlapMode(static_cast<int>(st.overlap));
-            m->SetTerminationOpacity(st.termination);
-            auto parts = vtkconv::make_vtk_volumes(cs.volumes, m);
-            rig.ren->AddVolume(parts.multi);
+            m->SetRenderSettings(st);  // every setting of the CPU row
+            m->SetVolumes(cs.volumes);  // mvr's own volumes, not converted to VTK and back
+            vtkNew<vtkVolume> holder;
+            holder->SetMapper(m);
+            rig.ren->AddVolume(holder);
             rig.frame(base);  // warm-up: program build, uploads
             r.error = image_error(rig.grab(), ref);
             r.gl_subset_fraction = m->GetLastSubsetFraction();

@@ -99,31 +99,44 @@ int to_int(const std::string& s, const std::string& what) {
     return static_cast<int>(v);
 }
 
+// The render options of the command line, merged over the scene config's settings; each
+// value is checked by the settings' one rule (plugin/core/render_settings.h) and reported by
+// its option.
 void apply_render_options(const Args& a, SceneDesc& d) {
-    if (const auto* s = a.opt("--size")) cli::parse_size(*s, "--size", &d.render.width, &d.render.height);
-    if (const auto* o = a.opt("--overlap"))
-        if (!parse_overlap(*o, &d.render.overlap))
+    RenderSettingsInput in;
+    if (const auto* s = a.opt("--size")) {
+        int w = 0, h = 0;
+        cli::parse_size(*s, "--size", &w, &h);
+        in.width = w;
+        in.height = h;
+    }
+    if (const auto* o = a.opt("--overlap")) {
+        OverlapMode m;
+        if (!parse_overlap(*o, &m))
             fail("--overlap must be sequential, weighted or extinction, got \"" + *o + "\"");
-    if (const auto* s = a.opt("--sample-distance")) {
-        d.render.sample_distance = cli::to_double(*s, "--sample-distance");
-        if (!(d.render.sample_distance > 0)) fail("--sample-distance must be positive");
-        d.sample_distance_given = true;
+        in.overlap = m;
     }
-    if (const auto* k = a.opt("--subspace")) {
-        d.render.subspace_length = to_int(*k, "--subspace");
-        if (d.render.subspace_length < 1 || d.render.subspace_length > 4096)
-            fail("--subspace must be 1..4096");
-    }
+    if (const auto* s = a.opt("--sample-distance")) in.sample_distance = cli::to_double(*s, "--sample-distance");
+    if (const auto* k = a.opt("--subspace")) in.subspace_length = to_int(*k, "--subspace");
     // The CPU backend's rays all through the paper's subspaces and sample array (no packets).
-    if (a.flag("--sample-array")) d.render.sample_array = true;
-    if (const auto* t = a.opt("--threads")) d.render.threads = to_int(*t, "--threads");
-    if (const auto* i = a.opt("--integrator"))
-        if (!parse_integrator(*i, &d.render.integrator))
+    if (a.flag("--sample-array")) in.sample_array = true;
+    if (const auto* t = a.opt("--threads")) in.threads = to_int(*t, "--threads");
+    if (const auto* i = a.opt("--integrator")) {
+        Integrator v;
+        if (!parse_integrator(*i, &v))
             fail("--integrator must be exponential, preintegrated, trapezoid or adaptive, got \"" + *i + "\"");
-    if (const auto* t = a.opt("--tolerance")) {
-        d.render.tolerance = cli::to_double(*t, "--tolerance");
-        if (!(d.render.tolerance > 0 && d.render.tolerance < 1)) fail("--tolerance must be in (0, 1)");
+        in.integrator = v;
     }
+    if (const auto* t = a.opt("--tolerance")) in.tolerance = cli::to_double(*t, "--tolerance");
+    if (auto p = in.problem()) {
+        static const std::map<std::string, std::string> option = {
+            {"size", "--size"},        {"sample_distance", "--sample-distance"},
+            {"subspace_length", "--subspace"}, {"threads", "--threads"},
+            {"tolerance", "--tolerance"}};
+        auto it = option.find(p->key);
+        fail((it != option.end() ? it->second : p->key) + " " + p->message);
+    }
+    d.render.merge(in);
 }
 
 std::string scene_arg(const Args& a) {

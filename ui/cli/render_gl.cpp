@@ -2,13 +2,13 @@
 
 #include <vtkCamera.h>
 #include <vtkImageData.h>
-#include <vtkMultiVolume.h>
 #include <vtkNew.h>
 #include <vtkObjectFactory.h>
 #include <vtkOutputWindow.h>
 #include <vtkRenderWindow.h>
 #include <vtkRenderer.h>
 #include <vtkSmartPointer.h>
+#include <vtkVolume.h>
 #include <vtkWindowToImageFilter.h>
 
 #include <chrono>
@@ -19,7 +19,6 @@
 #include "plugin/vtk/gl/gl_renderer.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
 #include "plugin/vtk/vtk_convert.h"
-#include "plugin/vtk/vtk_scene.h"
 
 namespace mvr::cli {
 
@@ -85,8 +84,10 @@ Image render_scene_gl(const Scene& s, std::string* stats) {
     auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
     mapper->SetBackendToGL();
     mapper->SetRenderSettings(st);  // every setting, the integrator and the table sizes included
-    auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);  // (per-volume pre-integration too)
-    ren->AddVolume(parts.multi);
+    mapper->SetVolumes(s.plan.volumes);  // the scene's own volumes: nothing converted to VTK
+    vtkNew<vtkVolume> holder;
+    holder->SetMapper(mapper);
+    ren->AddVolume(holder);
     vtkconv::camera_to_vtk(s.camera, ren->GetActiveCamera());
     ren->ResetCameraClippingRange();
 

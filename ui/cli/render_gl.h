@@ -1,4 +1,5 @@
-// `mvr render` with the GL backend: the scene's volumes through vtkMvrSubspaceMapper in an
+// `mvr render` with the GL backend: the scene's volumes handed to vtkMvrSubspaceMapper as they
+// are (SetVolumes, with every render setting: nothing goes through VTK objects), in an
 // off-screen VTK render window (X only on Debian: under xvfb-run without a display), the
 // window's pixels read back and written like the CPU path's image.
 #pragma once

@@ -228,47 +228,49 @@ void parse_camera(const Value& v, const std::string& file, CameraDesc& c) {
 
 void parse_render(const Value& v, const std::string& file, SceneDesc& s) {
     ObjectReader r(v, file, "\"render\"");
-    RenderSettings& st = s.render;
+    RenderSettingsInput& in = s.render;
     if (const Value* size = r.get("size")) {
         auto n = json::as_numbers(*size, file, "\"size\"", 2);
-        st.width = static_cast<int>(n[0]);
-        st.height = static_cast<int>(n[1]);
-        if (st.width < 1 || st.height < 1 || st.width > 16384 || st.height > 16384 ||
-            n[0] != st.width || n[1] != st.height)
-            r.error(*size, "\"size\" must be two integers in 1..16384");
+        for (double d : n)
+            if (d != std::floor(d) || !(std::fabs(d) < 1e9))
+                r.error(*size, "\"size\" must be two integers in 1.." +
+                                   std::to_string(SettingLimits::kMaxImageSize));
+        in.width = static_cast<int>(n[0]);
+        in.height = static_cast<int>(n[1]);
     }
-    if (r.has("sample_distance")) {
-        st.sample_distance = r.number("sample_distance", 1.0);
-        s.sample_distance_given = true;
-        if (!(st.sample_distance > 0)) r.error(v, "\"sample_distance\" must be positive");
-    }
-    st.subspace_length = r.integer("subspace_length", st.subspace_length);
-    if (st.subspace_length < 1 || st.subspace_length > 4096)
-        r.error(v, "\"subspace_length\" must be 1..4096");
-    st.sample_array = r.boolean("sample_array", st.sample_array);
+    auto number = [&](const char* key, std::optional<double>& out) {
+        if (r.has(key)) out = r.number(key, 0);
+    };
+    auto integer = [&](const char* key, std::optional<int>& out) {
+        if (r.has(key)) out = r.integer(key, 0);
+    };
+    number("sample_distance", in.sample_distance);
+    integer("subspace_length", in.subspace_length);
+    if (r.has("sample_array")) in.sample_array = r.boolean("sample_array", false);
     if (const Value* o = r.get("overlap")) {
-        if (!parse_overlap(json::as_string(*o, file, "\"overlap\""), &st.overlap))
+        OverlapMode m;
+        if (!parse_overlap(json::as_string(*o, file, "\"overlap\""), &m))
             r.error(*o, "unknown overlap mode \"" + o->string +
                             "\" (sequential, weighted, extinction)");
+        in.overlap = m;
     }
-    st.termination = r.number("termination", st.termination);
-    if (!(st.termination > 0 && st.termination <= 1))
-        r.error(v, "\"termination\" must be in (0, 1]");
-    if (const Value* in = r.get("integrator")) {
-        if (!parse_integrator(json::as_string(*in, file, "\"integrator\""), &st.integrator))
-            r.error(*in, "unknown integrator \"" + in->string +
+    number("termination", in.termination);
+    if (const Value* iv = r.get("integrator")) {
+        Integrator i;
+        if (!parse_integrator(json::as_string(*iv, file, "\"integrator\""), &i))
+            r.error(*iv, "unknown integrator \"" + iv->string +
                              "\" (exponential, preintegrated, trapezoid, adaptive)");
+        in.integrator = i;
     }
-    if (r.has("tolerance")) {
-        st.tolerance = r.number("tolerance", st.tolerance);
-        if (!(st.tolerance > 0 && st.tolerance < 1)) r.error(*v.find("tolerance"), "\"tolerance\" must be in (0, 1)");
+    number("tolerance", in.tolerance);
+    integer("preintegration_size", in.preintegration_size);
+    integer("threads", in.threads);
+    integer("lut_size", in.lut_size);
+    // The one rule of every setting (plugin/core/render_settings.h), reported at its value.
+    if (auto p = in.problem()) {
+        const Value* at = v.find(p->key);
+        r.error(at ? *at : v, "\"" + p->key + "\" " + p->message);
     }
-    st.preintegration_size = r.integer("preintegration_size", st.preintegration_size);
-    if (st.preintegration_size < 2 || st.preintegration_size > 4096)
-        r.error(v, "\"preintegration_size\" must be 2..4096");
-    st.threads = r.integer("threads", 0);
-    st.lut_size = r.integer("lut_size", st.lut_size);
-    if (st.lut_size < 2 || st.lut_size > (1 << 20)) r.error(v, "\"lut_size\" must be 2..1048576");
     auto bg = r.numbers("background", 3, {0, 0, 0});
     for (int i = 0; i < 3; ++i) {
         if (!(bg[i] >= 0 && bg[i] <= 1)) r.error(*v.find("background"), "\"background\" components must be in [0, 1]");
@@ -473,7 +475,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
     Scene scene;
     scene.desc = desc;
     RenderPlan& plan = scene.plan;
-    plan.settings = desc.render;
+    plan.settings = desc.render.resolve();  // the defaults, then what the config and CLI set
     plan.backend = desc.backend;
     auto report = [&](const std::string& stage, double f) {
         if (progress) progress(stage, f);
@@ -647,16 +649,16 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 // Per table entry (kernel::Lut): colour, opacities and depth (6 floats), and
                 // premultiplied for the packets (4) when the volume has no mask; one entry more
                 // as padding.
-                plan.table_bytes += static_cast<size_t>(desc.render.lut_size + 1) * (v.mask ? 6 : 10) * sizeof(float);
+                plan.table_bytes += static_cast<size_t>(plan.settings.lut_size + 1) * (v.mask ? 6 : 10) * sizeof(float);
                 // The empty-space bricks of its crop box (kernel::kBrick^3 voxels each): their
                 // scalar range (2 floats), mask maximum and visibility (a byte each).
                 const auto cs = v.crop.size();
                 size_t bricks = 1;
                 for (int a = 0; a < 3; ++a) bricks *= static_cast<size_t>((cs[a] + kernel::kBrick - 1) / kernel::kBrick);
                 plan.table_bytes += bricks * (2 * sizeof(float) + 2);
-                if (v.preintegrated || desc.render.integrator == Integrator::Preintegrated) {
+                if (v.preintegrated || plan.settings.integrator == Integrator::Preintegrated) {
                     // The n x n colour/depth table and the 2^16-cell prefix integral.
-                    const size_t n = static_cast<size_t>(desc.render.preintegration_size);
+                    const size_t n = static_cast<size_t>(plan.settings.preintegration_size);
                     plan.table_bytes += n * n * 4 * sizeof(float) + 65537u * 4 * sizeof(float);
                 }
                 plan.volumes.push_back(v);
@@ -680,7 +682,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
         // The label map is not kept: masks hold what rendering needs.
         if (desc.data.atlas_parcels > 1) split_into_parcels(plan, desc.data.atlas_parcels);
     }
-    if (!desc.sample_distance_given && scene.ct) {
+    if (!desc.render.sample_distance && scene.ct) {  // the scene's default step
         Vec3 sp = scene.ct->spacing();
         // Half a voxel: at one voxel, thin opaque layers (cortical bone) alias into moire.
         plan.settings.sample_distance = 0.5 * std::min({sp.x, sp.y, sp.z});

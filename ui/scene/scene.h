@@ -78,8 +78,9 @@ struct SceneDesc {
     bool tissues_given = false;
     std::vector<TissueDesc> tissues;
     CameraDesc camera;
-    RenderSettings render;
-    bool sample_distance_given = false;
+    // What the config set (and the command line, merged over it); build_scene resolves it
+    // into RenderPlan::settings, the scene's default step being half its CT's finest voxel.
+    RenderSettingsInput render;
     std::array<float, 3> background{0, 0, 0};
     std::string backend = "cpu";
 };
