@@ -44,6 +44,20 @@ const char* kCubes =
         "camera": {"view": "anterior", "azimuth": 30, "elevation": 20},
         "render": {"size": [96, 96], "overlap": "sequential"%s}})";
 
+// Two tissues of low, flat opacity, the bone moved into the muscle: where they overlap, each
+// overlap mode mixes them differently (the ramp cubes are opaque before their overlap).
+const char* kTissuesOverlap =
+    R"({"data": {"ct": "phantom", "phantom": {"size": 48}},
+        "tissues": [
+          {"name": "muscle", "labels": [11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23],
+           "transfer_function": {"color": [[-1000, 1, 0.2, 0.1], [3000, 1, 0.2, 0.1]],
+                                 "opacity": [[-1000, 0.08], [3000, 0.08]]}},
+          {"name": "bone", "labels": [31, 32, 33, 34, 35, 36, 37],
+           "transfer_function": {"color": [[-1000, 0.1, 0.3, 1], [3000, 0.1, 0.3, 1]],
+                                 "opacity": [[-1000, 0.3], [3000, 0.3]]},
+           "transform": {"translate": [25, 0, 0]}}],
+        "render": {"size": [96, 80]%s}})";
+
 std::string config(const std::string& dir, const char* tmpl, const std::string& extra = "") {
     char buf[1024];
     std::snprintf(buf, sizeof buf, tmpl, extra.c_str());
@@ -247,8 +261,9 @@ TEST(CliGl, EverySettingReachesTheGlBackend) {
         // Open: at a termination below 0.99 GL and CPU differ at a few pixels (as before).
         {kPhantom, R"(, "termination": 0.9)", "", "", 20.0 / 255, 1.0 / 255},
         {kPhantom, R"(, "lut_size": 8)", "", ""},
-        // (The overlap mode changes the overlapped phantom by 2/255 at this size; the GL
-        // stability cases overlap_* check each mode on GL against its closed form.)
+        // The overlap mode (it changes the overlapped phantom by only 2/255 at this size).
+        {kTissuesOverlap, R"(, "overlap": "sequential")", "", R"(, "overlap": "extinction")"},
+        {kTissuesOverlap, R"(, "overlap": "weighted")", "", R"(, "overlap": "sequential")"},
         {nullptr, "", "--integrator preintegrated", ""},
     };
     auto render = [&](const Setting& s, bool changed, const char* backend) {
