@@ -28,6 +28,7 @@
 #include "plugin/base/error.h"
 #include "plugin/core/raycaster.h"
 #include "plugin/vtk/gl/gl_renderer.h"
+#include "plugin/vtk/depth_capture.h"
 #include "plugin/vtk/vtk_convert.h"
 
 namespace {
@@ -172,8 +173,7 @@ struct vtkMvrSubspaceMapperInternals {
     std::set<std::string> warned;  // unsupported properties already warned about (keys)
     // GL backend: the renderer (textures, program cache) and the captured depth buffer.
     mvr::gl::GlRenderer gl;
-    vtkSmartPointer<vtkTextureObject> depth;
-    vtkOpenGLRenderWindow* depth_window = nullptr;
+    mvr::vtkgl::DepthCapture depth;  // of the geometry drawn before (multisampled or not)
     int last_backend = -1;
     bool warned_fallback = false;
     bool warned_integrator = false;
@@ -360,9 +360,7 @@ void vtkMvrSubspaceMapper::ReleaseGraphicsResources(vtkWindow* win) {
     }
     if (this->Internals->texture) this->Internals->texture->ReleaseGraphicsResources(win);
     this->Internals->gl.release(win);
-    if (this->Internals->depth) this->Internals->depth->ReleaseGraphicsResources(win);
-    this->Internals->depth = nullptr;
-    this->Internals->depth_window = nullptr;
+    this->Internals->depth.release(win);
 }
 
 void vtkMvrSubspaceMapper::Render(vtkRenderer* ren, vtkVolume* vol) {
@@ -470,8 +468,10 @@ void vtkMvrSubspaceMapper::RenderInternal(vtkRenderer* ren, vtkVolume* vol) {
     in.last_backend = CPU;
 
     // Depth of the opaque geometry already drawn -> the farthest t each ray may reach.
-    std::vector<float> depth(static_cast<size_t>(w) * h);
-    glReadPixels(x0, y0, w, h, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data());
+    auto* glwin = vtkOpenGLRenderWindow::SafeDownCast(ren->GetRenderWindow());
+    if (!glwin) throw mvr::Error("render window is not an OpenGL window");
+    std::vector<float> depth;
+    in.depth.read(glwin, x0, y0, w, h, &depth);
     std::vector<float> tmax(depth.size(), std::numeric_limits<float>::infinity());
     {
         vtkMatrix4x4* proj = vcam->GetCompositeProjectionTransformMatrix(ren->GetTiledAspectRatio(), -1, 1);
@@ -513,16 +513,7 @@ void vtkMvrSubspaceMapper::RenderGL(vtkRenderer* ren, const std::vector<mvr::Ren
 
     // The depth of the opaque geometry VTK drew before the volume pass, copied out of the
     // framebuffer (a texture attached to the framebuffer being drawn must not be sampled).
-    if (!in.depth || in.depth_window != win || in.depth->GetWidth() != static_cast<unsigned>(w) ||
-        in.depth->GetHeight() != static_cast<unsigned>(h)) {
-        if (in.depth && in.depth_window == win) in.depth->ReleaseGraphicsResources(win);
-        in.depth = vtkSmartPointer<vtkTextureObject>::New();
-        in.depth->SetContext(win);
-        if (!in.depth->AllocateDepth(w, h, vtkTextureObject::Float32))
-            throw mvr::Error("could not allocate the depth texture");
-        in.depth_window = win;
-    }
-    in.depth->CopyFromFrameBuffer(x0, y0, 0, 0, w, h);
+    vtkTextureObject* depth = in.depth.capture(win, x0, y0, w, h);
 
     mvr::gl::GlView view;
     view.camera = cam;
@@ -530,7 +521,7 @@ void vtkMvrSubspaceMapper::RenderGL(vtkRenderer* ren, const std::vector<mvr::Ren
     view.origin[1] = y0;
     view.size[0] = w;
     view.size[1] = h;
-    view.depth = in.depth;
+    view.depth = depth;
     vtkMatrix4x4* proj = ren->GetActiveCamera()->GetCompositeProjectionTransformMatrix(
         ren->GetTiledAspectRatio(), -1, 1);
     bool ok = true;

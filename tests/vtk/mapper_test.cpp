@@ -313,6 +313,57 @@ TEST_F(MapperTest, IntegratorsAndPerPortPreintegrationReachTheKernel) {
     EXPECT_LE(e.max_abs, 1.01 / 255) << "adaptive: " << e.str();
 }
 
+// VTK's windows are multisampled unless told otherwise (MultiSamples 8 here), and a
+// multisampled depth buffer can be neither read nor copied: the mapper used to get zeros,
+// ended every ray at the near plane and drew nothing, on both backends, in any application
+// that did not call SetMultiSamples(0) (every test here did). The volume shows now, and
+// geometry in front still hides it.
+TEST_F(MapperTest, MultisampledWindowShowsTheVolumeBehindGeometry) {
+    Scene s = cubes_scene(2, 40, 0, 128);
+    Image alone = opaque(render_scene(s));
+    for (int backend : {vtkMvrSubspaceMapper::CPU, vtkMvrSubspaceMapper::GL}) {
+        SCOPED_TRACE(backend == vtkMvrSubspaceMapper::CPU ? "cpu" : "gl");
+        Window w(128, 128);
+        w.win->SetMultiSamples(8);
+        auto mapper = vtkSmartPointer<vtkMvrSubspaceMapper>::New();
+        mapper->SetBackend(backend);
+        configure(mapper, s);
+        auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
+        w.ren->AddVolume(parts.multi);
+        Vec3 c = s.camera.focal_point, eye = s.camera.position;
+        Vec3 p = c + (eye - c) * 0.5;
+        vtkNew<vtkCubeSource> cube;
+        cube->SetCenter(p.x, p.y, p.z);
+        cube->SetXLength(8);
+        cube->SetYLength(8);
+        cube->SetZLength(8);
+        vtkNew<vtkPolyDataMapper> pm;
+        pm->SetInputConnection(cube->GetOutputPort());
+        vtkNew<vtkActor> actor;
+        actor->SetMapper(pm);
+        actor->GetProperty()->SetColor(1, 1, 1);
+        actor->GetProperty()->SetAmbient(1);
+        actor->GetProperty()->SetDiffuse(0);
+        actor->GetProperty()->SetSpecular(0);
+        w.ren->AddActor(actor);
+        vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
+        w.ren->ResetCameraClippingRange();
+        Image got = w.grab();
+        EXPECT_EQ(mapper->GetLastBackend(), backend);
+        size_t lit = 0;
+        for (size_t q = 0; q < got.pixel_count(); ++q) lit += got.rgba[q * 4] + got.rgba[q * 4 + 1] > 0.1f;
+        EXPECT_GT(lit, got.pixel_count() / 10) << "the volume is drawn";
+        const float* mid = got.pixel(64, 64);
+        for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(mid[ch], 1.0f, 1.5f / 255) << "the box hides the volume";
+        // Away from the box and the volume's edges the picture is the volume alone.
+        for (auto [x, y] : {std::pair{40, 40}, std::pair{88, 80}, std::pair{64, 96}}) {
+            const float* a = got.pixel(x, y);
+            const float* b = alone.pixel(x, y);
+            for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(a[ch], b[ch], 3.5f / 255) << x << "," << y;
+        }
+    }
+}
+
 TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
     Scene s = cubes_scene(2, 40, 0, 128);
     Image alone = opaque(render_scene(s));
