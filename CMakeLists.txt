@@ -9,14 +9,16 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+include(GNUInstallDirs)  # before the libraries: their installed include path uses it
 
 option(MVR_BUILD_TESTS "Build the tests" ON)
 option(MVR_BUILD_VIEWER "Build the GLFW + Dear ImGui viewer" ON)
 
-find_package(VTK 9.1 REQUIRED COMPONENTS
+set(MVR_VTK_COMPONENTS
   CommonCore CommonDataModel CommonMath CommonExecutionModel CommonSystem
   RenderingCore RenderingOpenGL2 RenderingVolume RenderingVolumeOpenGL2
   InteractionStyle IOXML IOImage FiltersSources RenderingUI)
+find_package(VTK 9.1 REQUIRED COMPONENTS ${MVR_VTK_COMPONENTS})
 # Debian's OpenCV CMake config ships only with the huge libopencv-dev; the three -dev
 # packages we need give headers and libraries, found directly.
 find_path(OpenCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
@@ -41,6 +43,8 @@ add_subdirectory(plugin)
 add_subdirectory(transfer_functions)
 add_subdirectory(loaders)
 add_subdirectory(ui)
+
+include(cmake/install.cmake)
 
 if(MVR_BUILD_TESTS)
   enable_testing()

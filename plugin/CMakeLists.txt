@@ -1,5 +1,10 @@
 # mvr_base: errors, math, JSON. No VTK.
 add_library(mvr_base STATIC base/error.cpp base/math.cpp base/json.cpp)
+# Includes are written from the repository root ("plugin/core/grid.h"), in the tree and in
+# the installed package (include/mvr): every library that links mvr_base gets that root.
+target_include_directories(mvr_base PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/mvr>)
+add_library(mvr::base ALIAS mvr_base)
 
 # mvr_core: the ray caster. It must not see VTK: it links only mvr_tf and mvr_base, and the
 # check below fails the build if a VTK include slips in.
@@ -11,5 +16,6 @@ find_library(HWY_LIBRARY hwy REQUIRED)
 find_library(HWY_CONTRIB_LIBRARY hwy_contrib REQUIRED)
 target_include_directories(mvr_core PRIVATE ${HWY_INCLUDE_DIR})
 target_link_libraries(mvr_core PUBLIC mvr_tf mvr_base Threads::Threads PRIVATE ${HWY_LIBRARY} ${HWY_CONTRIB_LIBRARY})
+add_library(mvr::core ALIAS mvr_core)
 
 add_subdirectory(vtk)

@@ -5,11 +5,8 @@ set(MVR_ITK_DATA "/usr/share/doc/insighttoolkit5-examples/examples/Data")
 set(MVR_NIBABEL_DATA "/usr/lib/python3/dist-packages/nibabel/tests/data")
 
 add_library(mvr_testing INTERFACE)
-foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom mvr_scene mvr_vtk mvr_bench)
-  if(TARGET ${lib})
-    target_link_libraries(mvr_testing INTERFACE ${lib})
-  endif()
-endforeach()
+target_link_libraries(mvr_testing INTERFACE mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom
+                      mvr_scene mvr_vtk mvr_bench)
 
 # One test executable per area: tests/<area>/*_test.cpp.
 set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl stability)
@@ -29,6 +26,10 @@ foreach(area ${MVR_TEST_AREAS})
     WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} PROPERTIES LABELS ${area} TIMEOUT 900)
 endforeach()
 
-if(TARGET test_cli AND TARGET mvr)
-  add_dependencies(test_cli mvr)
-endif()
+add_dependencies(test_cli mvr)
+
+# The installed package: a VTK application outside the tree builds with find_package(mvr)
+# and renders (tests/install/find_package_test.sh).
+add_test(NAME Install.FindPackageAppBuildsAndRenders
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/find_package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(Install.FindPackageAppBuildsAndRenders PROPERTIES LABELS install TIMEOUT 600)

@@ -17,19 +17,16 @@ add_custom_command(
   COMMENT "Embedding GLSL templates"
   VERBATIM)
 
-if(MVR_VTK_SOURCES)
-  add_library(mvr_vtk STATIC ${MVR_VTK_SOURCES} ${MVR_SHADER_HEADER})
-  target_include_directories(mvr_vtk PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-  find_package(OpenGL REQUIRED)
-  # X11: the GL backend asks the X server before VTK would abort on a missing display.
-  find_package(X11 REQUIRED)
-  target_link_libraries(mvr_vtk PUBLIC mvr_core ${VTK_LIBRARIES} OpenGL::GL PRIVATE X11::X11)
-  vtk_module_autoinit(TARGETS mvr_vtk MODULES ${VTK_LIBRARIES})
-endif()
+add_library(mvr_vtk STATIC ${MVR_VTK_SOURCES} ${MVR_SHADER_HEADER})
+add_library(mvr::vtk ALIAS mvr_vtk)
+target_include_directories(mvr_vtk PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+find_package(OpenGL REQUIRED)
+# X11: the GL backend asks the X server before VTK would abort on a missing display.
+find_package(X11 REQUIRED)
+target_link_libraries(mvr_vtk PUBLIC mvr_core ${VTK_LIBRARIES} OpenGL::GL PRIVATE X11::X11)
+vtk_module_autoinit(TARGETS mvr_vtk MODULES ${VTK_LIBRARIES})
 
-if(TARGET mvr_vtk)
-  add_executable(mvr_multivolume_example examples/multivolume_example.cpp)
-  target_link_libraries(mvr_multivolume_example PRIVATE mvr_vtk)
-  vtk_module_autoinit(TARGETS mvr_multivolume_example MODULES ${VTK_LIBRARIES})
-  set_target_properties(mvr_multivolume_example PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
-endif()
+add_executable(mvr_multivolume_example examples/multivolume_example.cpp)
+target_link_libraries(mvr_multivolume_example PRIVATE mvr_vtk)
+vtk_module_autoinit(TARGETS mvr_multivolume_example MODULES ${VTK_LIBRARIES})
+set_target_properties(mvr_multivolume_example PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

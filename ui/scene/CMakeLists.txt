@@ -1,9 +1,7 @@
 # mvr_scene: scene configs (JSON) -> Scene -> RenderPlan. No VTK.
 file(GLOB MVR_SCENE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-if(MVR_SCENE_SOURCES)
-  add_library(mvr_scene STATIC ${MVR_SCENE_SOURCES})
-  target_link_libraries(mvr_scene PUBLIC mvr_loaders mvr_core mvr_tf mvr_base PRIVATE ${OpenCV_LIBS})
-endif()
+add_library(mvr_scene STATIC ${MVR_SCENE_SOURCES})
+target_link_libraries(mvr_scene PUBLIC mvr_loaders mvr_core mvr_tf mvr_base PRIVATE ${OpenCV_LIBS})
 
 # The embedded default scene (sample_configs/default.json) and mvr's own transfer functions
 # (sample_configs/transfer_functions/*.json, presets "mvr-<name>") are compiled in.
@@ -25,6 +23,4 @@ endforeach()
 string(APPEND MVR_OUT "};\n}  // namespace mvr\n")
 file(WRITE ${MVR_GEN}/embedded.h.tmp "${MVR_OUT}")
 configure_file(${MVR_GEN}/embedded.h.tmp ${MVR_GEN}/embedded.h COPYONLY)
-if(TARGET mvr_scene)
-  target_include_directories(mvr_scene PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-endif()
+target_include_directories(mvr_scene PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
