@@ -84,40 +84,39 @@ void RenderSettings::validate(const std::string& who) const {
     if (auto p = problem()) fail(who + ": render setting " + p->str());
 }
 
+namespace {
+
+// Every setting once: the input's optional field and the settings' field it sets.
+template <class F>
+void for_each_field(F&& f) {
+    using I = RenderSettingsInput;
+    using S = RenderSettings;
+    f(&I::width, &S::width);
+    f(&I::height, &S::height);
+    f(&I::sample_distance, &S::sample_distance);
+    f(&I::subspace_length, &S::subspace_length);
+    f(&I::overlap, &S::overlap);
+    f(&I::termination, &S::termination);
+    f(&I::threads, &S::threads);
+    f(&I::lut_size, &S::lut_size);
+    f(&I::integrator, &S::integrator);
+    f(&I::tolerance, &S::tolerance);
+    f(&I::preintegration_size, &S::preintegration_size);
+    f(&I::sample_array, &S::sample_array);
+}
+
+}  // namespace
+
 void RenderSettingsInput::merge(const RenderSettingsInput& later) {
-    auto take = [](auto& mine, const auto& theirs) {
-        if (theirs) mine = theirs;
-    };
-    take(width, later.width);
-    take(height, later.height);
-    take(sample_distance, later.sample_distance);
-    take(subspace_length, later.subspace_length);
-    take(overlap, later.overlap);
-    take(termination, later.termination);
-    take(threads, later.threads);
-    take(lut_size, later.lut_size);
-    take(integrator, later.integrator);
-    take(tolerance, later.tolerance);
-    take(preintegration_size, later.preintegration_size);
-    take(sample_array, later.sample_array);
+    for_each_field([&](auto given, auto) {
+        if (later.*given) this->*given = later.*given;
+    });
 }
 
 RenderSettings RenderSettingsInput::over(RenderSettings st) const {
-    auto put = [](auto& field, const auto& given) {
-        if (given) field = *given;
-    };
-    put(st.width, width);
-    put(st.height, height);
-    put(st.sample_distance, sample_distance);
-    put(st.subspace_length, subspace_length);
-    put(st.overlap, overlap);
-    put(st.termination, termination);
-    put(st.threads, threads);
-    put(st.lut_size, lut_size);
-    put(st.integrator, integrator);
-    put(st.tolerance, tolerance);
-    put(st.preintegration_size, preintegration_size);
-    put(st.sample_array, sample_array);
+    for_each_field([&](auto given, auto field) {
+        if (this->*given) st.*field = *(this->*given);
+    });
     return st;
 }
 

@@ -127,6 +127,28 @@ vtkconv::VtkVolumes show_scene(Window& w, const Scene& s, vtkMvrSubspaceMapper* 
     return parts;
 }
 
+// A flat white box (8 mm, unlit) half way between the camera and its focal point, covering
+// the middle of the picture; kept alive by the returned actor.
+vtkSmartPointer<vtkActor> add_white_box(Window& w, const Camera& cam) {
+    Vec3 c = cam.focal_point, eye = cam.position;
+    Vec3 p = c + (eye - c) * 0.5;
+    vtkNew<vtkCubeSource> cube;
+    cube->SetCenter(p.x, p.y, p.z);
+    cube->SetXLength(8);
+    cube->SetYLength(8);
+    cube->SetZLength(8);
+    vtkNew<vtkPolyDataMapper> pm;
+    pm->SetInputConnection(cube->GetOutputPort());
+    auto actor = vtkSmartPointer<vtkActor>::New();
+    actor->SetMapper(pm);
+    actor->GetProperty()->SetColor(1, 1, 1);
+    actor->GetProperty()->SetAmbient(1);
+    actor->GetProperty()->SetDiffuse(0);
+    actor->GetProperty()->SetSpecular(0);
+    w.ren->AddActor(actor);
+    return actor;
+}
+
 }  // namespace
 
 class MapperTest : public ::testing::Test {
@@ -330,22 +352,7 @@ TEST_F(MapperTest, MultisampledWindowShowsTheVolumeBehindGeometry) {
         configure(mapper, s);
         auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
         w.ren->AddVolume(parts.multi);
-        Vec3 c = s.camera.focal_point, eye = s.camera.position;
-        Vec3 p = c + (eye - c) * 0.5;
-        vtkNew<vtkCubeSource> cube;
-        cube->SetCenter(p.x, p.y, p.z);
-        cube->SetXLength(8);
-        cube->SetYLength(8);
-        cube->SetZLength(8);
-        vtkNew<vtkPolyDataMapper> pm;
-        pm->SetInputConnection(cube->GetOutputPort());
-        vtkNew<vtkActor> actor;
-        actor->SetMapper(pm);
-        actor->GetProperty()->SetColor(1, 1, 1);
-        actor->GetProperty()->SetAmbient(1);
-        actor->GetProperty()->SetDiffuse(0);
-        actor->GetProperty()->SetSpecular(0);
-        w.ren->AddActor(actor);
+        auto box = add_white_box(w, s.camera);
         vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
         w.ren->ResetCameraClippingRange();
         Image got = w.grab();
@@ -372,23 +379,7 @@ TEST_F(MapperTest, HiddenByOpaqueGeometryInFront) {
     configure(mapper, s);
     auto parts = vtkconv::make_vtk_volumes(s.plan.volumes, mapper);
     w.ren->AddVolume(parts.multi);
-    // A flat white box between the camera and the scene's centre, covering the middle.
-    Vec3 c = s.camera.focal_point, eye = s.camera.position;
-    Vec3 p = c + (eye - c) * 0.5;
-    vtkNew<vtkCubeSource> cube;
-    cube->SetCenter(p.x, p.y, p.z);
-    cube->SetXLength(8);
-    cube->SetYLength(8);
-    cube->SetZLength(8);
-    vtkNew<vtkPolyDataMapper> pm;
-    pm->SetInputConnection(cube->GetOutputPort());
-    vtkNew<vtkActor> actor;
-    actor->SetMapper(pm);
-    actor->GetProperty()->SetColor(1, 1, 1);
-    actor->GetProperty()->SetAmbient(1);
-    actor->GetProperty()->SetDiffuse(0);
-    actor->GetProperty()->SetSpecular(0);
-    w.ren->AddActor(actor);
+    auto box = add_white_box(w, s.camera);
     vtkconv::camera_to_vtk(s.camera, w.ren->GetActiveCamera());
     w.ren->ResetCameraClippingRange();
     Image got = w.grab();
