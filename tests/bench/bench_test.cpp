@@ -8,6 +8,7 @@
 
 #include "tests/test_util.h"
 #include "ui/bench/bench.h"
+#include "ui/bench/scene_bench.h"
 
 using namespace mvr;
 namespace tu = mvr::testing;
@@ -188,4 +189,56 @@ TEST(ErrorVsTime, QuickSweepOnASampleConfig) {
     EXPECT_EQ(lines, r.rows.size() + 1);
     plot_evt(r, dir + "/e.png");
     EXPECT_FALSE(tu::read_text(dir + "/e.png").empty());
+}
+
+// `mvr bench --scene`: every backend renders the scene (the small phantom with its tissue
+// masks), mvr's pictures agree with the reference, VTK's rows run too (their error is the
+// report's, not asserted: VTK's cut inputs have fringes), and the files are written.
+TEST(SceneBench, EveryBackendRendersTheScene) {
+    const std::string dir = tu::temp_dir("scene_bench");
+    tu::write_text(dir + "/s.json", R"({"data": {"ct": "phantom", "phantom": {"size": 48}},
+        "render": {"size": [64, 64]}})");
+    SceneBenchOptions o;
+    o.scene = dir + "/s.json";
+    o.frames = 2;
+    o.rounds = 2;
+    o.out_dir = dir + "/out";
+    std::ostringstream log;
+    SceneBenchReport r = run_scene_bench(o, log);
+    write_scene_bench(r, o);
+    ASSERT_EQ(r.rows.size(), 4u) << log.str();
+    EXPECT_EQ(r.volumes, 3u);
+    for (const auto& row : r.rows) {
+        SCOPED_TRACE(row.backend);
+        ASSERT_TRUE(row.ran) << row.note;
+        EXPECT_GT(row.fps, 0);
+        EXPECT_GT(row.lo_ms, 0);
+        EXPECT_LE(row.lo_ms, row.hi_ms) << "the rounds' spread";
+        EXPECT_TRUE(std::isfinite(row.error.rmse));
+        EXPECT_EQ(row.error.nan_count, 0u);
+        if (row.backend.rfind("mvr-", 0) == 0) {
+            EXPECT_LT(row.error.rmse, 0.01) << row.error.str();
+        }
+        // Every backend drew the phantom: its picture is far from black.
+        EXPECT_LT(row.error.rmse, 0.2) << row.error.str();
+    }
+    const std::string table = r.table();
+    EXPECT_NE(table.find("mvr-cpu / vtk-labelmap"), std::string::npos) << table;
+    EXPECT_TRUE(tu::read_text(o.out_dir + "/bench_scene_s.csv").find("vtk-multivolume") != std::string::npos);
+    EXPECT_FALSE(tu::read_text(o.out_dir + "/bench_scene_s_reference.png").empty());
+
+    // Moved tissues: a label map cannot hold them, and the row says so instead of running.
+    tu::write_text(dir + "/moved.json", R"({"data": {"ct": "phantom", "phantom": {"size": 48}},
+        "tissues": [{"name": "bone", "labels": [31, 32, 33, 34, 35, 36, 37], "transfer_function": "preset:ct-bone",
+                     "transform": {"translate": [30, 0, 0]}}],
+        "render": {"size": [48, 48]}})");
+    o.scene = dir + "/moved.json";
+    o.frames = 1;
+    o.rounds = 1;
+    o.backends = {"mvr-cpu", "vtk-labelmap"};
+    r = run_scene_bench(o, log);
+    ASSERT_EQ(r.rows.size(), 2u);
+    EXPECT_TRUE(r.rows[0].ran);
+    EXPECT_FALSE(r.rows[1].ran);
+    EXPECT_NE(r.rows[1].note.find("label map"), std::string::npos) << r.rows[1].note;
 }

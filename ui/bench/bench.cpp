@@ -30,6 +30,7 @@
 #include "plugin/vtk/vtk_scene.h"
 #include "ui/bench/measure.h"
 #include "ui/bench/plot.h"
+#include "ui/bench/vtk_rig.h"
 #include "ui/scene/builders.h"
 
 namespace mvr {
@@ -38,82 +39,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The camera of frame f: the base camera turned about its view up around the focal point,
-// 1.5 degrees per frame, so every frame sees the scene from a new angle.
-Camera frame_camera(const Camera& base, int f) {
-    Camera c = base;
-    Mat4 r = Mat4::translate(base.focal_point) * Mat4::rotate(1.5 * f, base.view_up) *
-             Mat4::translate(-base.focal_point);
-    c.position = r.point(base.position);
-    return c;
-}
-
-struct VtkRig {
-    vtkNew<vtkRenderWindow> win;
-    vtkNew<vtkRenderer> ren;
-    VtkRig(int w, int h) {
-        win->SetOffScreenRendering(1);
-        win->SetSize(w, h);
-        win->SetMultiSamples(0);
-        ren->SetBackground(0, 0, 0);
-        win->AddRenderer(ren);
-    }
-    void frame(const Camera& c) {
-        vtkconv::camera_to_vtk(c, ren->GetActiveCamera());
-        ren->ResetCameraClippingRange();
-        win->Render();
-        win->WaitForCompletion();
-    }
-    Image grab() {
-        vtkNew<vtkWindowToImageFilter> f;
-        f->SetInput(win);
-        f->SetInputBufferTypeToRGB();
-        f->ReadFrontBufferOff();
-        f->ShouldRerenderOff();
-        f->Update();
-        vtkImageData* im = f->GetOutput();
-        int d[3];
-        im->GetDimensions(d);
-        Image out(d[0], d[1]);
-        auto* p = static_cast<unsigned char*>(im->GetScalarPointer());
-        for (int y = 0; y < d[1]; ++y)
-            for (int x = 0; x < d[0]; ++x) {
-                const unsigned char* s = p + (static_cast<size_t>(y) * d[0] + x) * 3;
-                float* o = out.pixel(x, d[1] - 1 - y);
-                for (int c = 0; c < 3; ++c) o[c] = s[c] / 255.0f;
-                o[3] = 1;
-            }
-        return out;
-    }
-    std::string renderer() {
-        auto* gl = vtkOpenGLRenderWindow::SafeDownCast(win);
-        if (!gl) return "unknown GL";
-        std::string caps = gl->ReportCapabilities();
-        auto line = [&](const std::string& key) {
-            auto p = caps.find(key);
-            if (p == std::string::npos) return std::string();
-            auto e = caps.find('\n', p);
-            return caps.substr(p + key.size(), e - p - key.size());
-        };
-        return line("OpenGL renderer string:  ") + ", " + line("OpenGL version string:  ");
-    }
-};
-
 // Median frame time of a VTK window over `frames` frames with the camera moving.
 void time_frames(VtkRig& rig, const Camera& base, int frames, BenchRow& r) {
-    std::vector<double> ms;
-    for (int f = 0; f < frames; ++f) {
-        auto t0 = Clock::now();
-        rig.frame(frame_camera(base, f));
-        ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-    }
-    r.median_ms = median(ms);
+    r.median_ms = median(time_vtk_frames(rig, base, frames));
     r.fps = 1e3 / r.median_ms;
-}
-
-Image opaque(const Image& premult) {
-    const float black[3] = {0, 0, 0};
-    return over_background(premult, black);
 }
 
 struct Config {

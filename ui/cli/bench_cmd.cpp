@@ -17,6 +17,7 @@
 #include "plugin/base/error.h"
 #include "ui/cli/args.h"
 #include "ui/bench/bench.h"
+#include "ui/bench/scene_bench.h"
 #include "ui/bench/error_vs_time.h"
 #include "ui/bench/work_precision.h"
 
@@ -124,8 +125,55 @@ std::vector<int> int_list(const std::string& opt, const std::string& v) {
 
 }  // namespace
 
+// mvr bench --scene SCENE: mvr against VTK on a scene config (scene_bench.h).
+int cmd_scene_bench(int argc, char** argv) {
+    SceneBenchOptions o;
+    bool scene_given = false;
+    for (int i = 2; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) fail(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--scene") {
+            o.scene = value();
+            scene_given = true;
+        } else if (a == "--size") {
+            cli::parse_size(value(), "--size", &o.width, &o.height, 8);
+        } else if (a == "--frames") {
+            o.frames = int_list(a, value()).at(0);
+            if (o.frames < 1) fail("--frames must be at least 1");
+        } else if (a == "--rounds") {
+            o.rounds = int_list(a, value()).at(0);
+            if (o.rounds < 1) fail("--rounds must be at least 1");
+        } else if (a == "--refine") {
+            o.reference_refine = int_list(a, value()).at(0);
+            if (o.reference_refine < 1) fail("--refine must be at least 1");
+        } else if (a == "--out") {
+            o.out_dir = value();
+        } else if (a == "--backends") {
+            std::stringstream ss(value());
+            std::string b;
+            while (std::getline(ss, b, ',')) {
+                if (b != "mvr-cpu" && b != "mvr-gl" && b != "vtk-multivolume" && b != "vtk-labelmap")
+                    fail("--backends: unknown backend '" + b + "' (mvr-cpu, mvr-gl, vtk-multivolume, vtk-labelmap)");
+                o.backends.push_back(b);
+            }
+        } else {
+            fail("unknown option " + a +
+                 " for --scene (--size WxH, --frames N, --rounds N, --refine N, --backends LIST, --out DIR)");
+        }
+    }
+    if (!scene_given) fail("--scene needs a value");
+    SceneBenchReport r = run_scene_bench(o, std::cerr);
+    write_scene_bench(r, o);
+    std::fputs(r.table().c_str(), stdout);
+    return 0;
+}
+
 int cmd_bench(int argc, char** argv) {
     for (int i = 2; i < argc; ++i) {
+        if (std::string(argv[i]) == "--scene") return cmd_scene_bench(argc, argv);
         if (std::string(argv[i]) == "--error-vs-time") return cmd_error_vs_time(argc, argv);
         if (std::string(argv[i]) == "--work-precision") return cmd_work_precision(argc, argv);
     }
