@@ -1,6 +1,7 @@
 // Format dispatch for load_image / save_image, and the byte-level helpers the format readers
 // share (size checks, byte order, streamed inflate/deflate, atomic file creation).
 #include "loaders/image_io.h"
+#include "loaders/labels/labels.h"
 
 #include <zlib.h>
 
@@ -100,7 +101,11 @@ LoadedImage load_image(const std::string& path, const LoadOptions& options) {
                 out = io_detail::load_vti(path, options);
                 break;
             case ImageFormat::Stack:
-                out = io_detail::load_stack(path, options);
+                // A folder of NIfTI masks (TotalSegmentator's output) is one label map.
+                if (is_mask_folder(path))
+                    out = load_mask_folder(path, options);
+                else
+                    out = io_detail::load_stack(path, options);
                 break;
             case ImageFormat::Dicom:
                 out = dicom::load(path, options);

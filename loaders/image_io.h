@@ -49,6 +49,10 @@ struct LabelInfo {
     std::array<double, 3> color{1, 1, 1};  // in [0, 1]
     double opacity = 1.0;
     bool visible = true;
+    // Terminology: "SCT:10200004" (scheme:value of the segmented property type; DICOM SEG,
+    // Slicer's TerminologyEntry) or a file's own code ("AAL:2001"); empty when none.
+    std::string code;
+    std::string code_meaning;  // "Liver"
 };
 
 struct LoadedImage {
@@ -73,8 +77,10 @@ struct SaveOptions {
 void save_image(const Grid& grid, const std::string& path, const SaveOptions& options = {},
                 bool overwrite = false);
 
-// Label description files: ITK-SNAP (.txt, "IDX R G B A VIS MSH "LABEL"") and 3D Slicer colour
-// tables (.ctbl / .txt, "value name r g b a", 0-255). The format is detected from the content.
+// Label description files: ITK-SNAP (.txt, "IDX R G B A VIS MSH "LABEL""), 3D Slicer colour
+// tables (.ctbl / .txt, "value name r g b a", 0-255), FreeSurfer LUTs, AAL's "index name code"
+// and plain "index name" lists, or a built-in name ("totalsegmentator"). The format is
+// detected from the content (loaders/labels/label_files.cpp).
 std::vector<LabelInfo> load_label_descriptions(const std::string& path);
 
 // Nearest-neighbour resampling of a label grid onto `target`'s grid through world space.

@@ -174,6 +174,12 @@ void read_segments(DcmDataset* ds, DcmHeader& h) {
         s.algorithm = get_string(it, DCM_SegmentAlgorithmType);
         s.property_type =
             get_string(seq_item(it, DCM_SegmentedPropertyTypeCodeSequence), DCM_CodeMeaning);
+        {
+            DcmItem* type = seq_item(it, DCM_SegmentedPropertyTypeCodeSequence);
+            std::string scheme = get_string(type, DCM_CodingSchemeDesignator);
+            std::string value = get_string(type, DCM_CodeValue);
+            if (!value.empty()) s.property_code = (scheme.empty() ? "?" : scheme) + ":" + value;
+        }
         s.category =
             get_string(seq_item(it, DCM_SegmentedPropertyCategoryCodeSequence), DCM_CodeMeaning);
         Uint16 lab[3];

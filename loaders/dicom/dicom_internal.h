@@ -44,6 +44,7 @@ struct FrameGeom {
 struct SegmentDesc {
     int number = 0;
     std::string label, description, property_type, category, algorithm;
+    std::string property_code;  // "SCT:10200004": scheme and value of the property type
     bool has_color = false;
     std::array<uint16_t, 3> lab{0, 0, 0};
 };

@@ -330,6 +330,8 @@ LoadedImage build_seg(const DcmHeader& h, const Grid* reference, const ProgressF
                   : !sd.property_type.empty() ? sd.property_type
                                               : "segment " + std::to_string(sd.number);
         li.color = sd.has_color ? cielab_to_rgb(sd.lab) : fallback_color(sd.number);
+        li.code = sd.property_code;
+        li.code_meaning = sd.property_type;
         out.segments.push_back(li);
         listed[sd.number] = true;
     }

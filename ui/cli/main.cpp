@@ -5,6 +5,7 @@
 //   mvr phantom -o PATH [--size N]                       write the phantom in any format
 // Errors go to stderr with a non-zero exit code.
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -15,6 +16,7 @@
 
 #include "loaders/dicom/dicom.h"
 #include "loaders/image_io.h"
+#include "loaders/labels/labels.h"
 #include "loaders/phantom/phantom.h"
 #include "plugin/base/error.h"
 #include "plugin/vtk/gl/gl_renderer.h"
@@ -37,10 +39,15 @@ namespace {
 const char* kUsage =
     "usage:\n"
     "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
+    "             [--view anterior|posterior|left|right|superior|inferior]\n"
     "             [--sample-distance MM] [--subspace K] [--sample-array] [--threads N] [--reference]\n"
     "             [--stats] [--backend cpu|gl|auto]\n"
     "             [--integrator exponential|preintegrated|trapezoid|adaptive] [--tolerance E]\n"
-    "  mvr plan [SCENE] [--size WxH] [--backend cpu|gl|auto]\n"
+    "  mvr render --ct CT [--labels LABELS] [--label-names FILE|totalsegmentator] -o OUT.png\n"
+    "             [--view V] [--save-scene SCENE.json] [--force] [any option above]\n"
+    "                  no config: the labels grouped into muscle, bone, organs, ... by\n"
+    "                  data/label_groups.tsv; --save-scene writes the config that reproduces it\n"
+    "  mvr plan [SCENE | --ct CT --labels LABELS ...] [--size WxH] [--backend cpu|gl|auto]\n"
     "  mvr info FILE | phantom [--size N]\n"
     "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
@@ -70,7 +77,8 @@ struct Args {
 Args parse_args(int argc, char** argv) {
     static const std::vector<std::string> with_value = {
         "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend",
-        "--integrator", "--tolerance"};
+        "--integrator", "--tolerance", "--ct", "--labels", "--label-names", "--view",
+        "--save-scene"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
                                                    "--no-noise", "--sample-array", "--help", "-h"};
     Args a;
@@ -131,8 +139,68 @@ std::string scene_arg(const Args& a) {
     return a.positional.empty() ? "default" : a.positional[0];
 }
 
+// SCENE, or --ct/--labels/--label-names (no config); --view for either.
+SceneDesc scene_desc(const Args& a) {
+    SceneDesc d;
+    const std::string* ct = a.opt("--ct");
+    if (ct) {
+        if (!a.positional.empty()) fail("give a SCENE or --ct, not both");
+        const std::string* l = a.opt("--labels");
+        const std::string* n = a.opt("--label-names");
+        d = scene_from_files(*ct, l ? *l : "", n ? *n : "");
+    } else {
+        for (const char* o : {"--labels", "--label-names"})
+            if (a.opt(o)) fail(std::string(o) + " needs --ct (or put it in the scene config)");
+        d = load_scene_desc(scene_arg(a));
+    }
+    if (const auto* v = a.opt("--view")) {
+        if (!is_standard_view(*v))
+            fail("--view must be anterior, posterior, left, right, superior or inferior, got \"" + *v + "\"");
+        d.camera.view = *v;
+        d.camera.explicit_pose = false;
+    }
+    return d;
+}
+
+// The "render" object of --save-scene: the render options given on the command line, as the
+// config spells them.
+std::string render_json_of(const Args& a) {
+    std::string s;
+    auto add = [&](const std::string& kv) { s += (s.empty() ? "" : ", ") + kv; };
+    if (const auto* v = a.opt("--size")) {
+        int w = 0, h = 0;
+        cli::parse_size(*v, "--size", &w, &h);
+        add("\"size\": [" + std::to_string(w) + ", " + std::to_string(h) + "]");
+    }
+    if (const auto* v = a.opt("--overlap")) add("\"overlap\": \"" + *v + "\"");
+    if (const auto* v = a.opt("--sample-distance")) add("\"sample_distance\": " + *v);
+    if (const auto* v = a.opt("--subspace")) add("\"subspace_length\": " + *v);
+    if (a.flag("--sample-array")) add("\"sample_array\": true");
+    if (const auto* v = a.opt("--integrator")) add("\"integrator\": \"" + *v + "\"");
+    if (const auto* v = a.opt("--tolerance")) add("\"tolerance\": " + *v);
+    if (const auto* v = a.opt("--backend")) add("\"backend\": \"" + *v + "\"");
+    return s.empty() ? "" : "{" + s + "}";
+}
+
+// Writes `text` to `path` through a temporary file and a rename: all or nothing. An existing
+// file is replaced only with --force.
+void write_file_atomically(const std::string& path, const std::string& text, bool force) {
+    if (fs::exists(path) && !force) fail(path + ": exists; not overwriting it (use --force)");
+    std::string tmp = path + ".tmp";
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) fail(path + ": cannot write (" + std::strerror(errno) + ")");
+    bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    ok = std::fclose(f) == 0 && ok;
+    std::error_code ec;
+    if (ok) fs::rename(tmp, path, ec);
+    if (!ok || ec) {
+        fs::remove(tmp, ec);
+        fail(path + ": write failed");
+    }
+}
+
 Scene load(const Args& a, ProgressBar& bar) {
-    SceneDesc d = load_scene_desc(scene_arg(a));
+    SceneDesc d = scene_desc(a);
     apply_render_options(a, d);
     Scene s = build_scene(d, [&](const std::string& st, double f) { bar.update(st, f); });
     bar.finish();
@@ -149,6 +217,11 @@ int cmd_render(const Args& a) {
     if (!out) fail("mvr render needs -o OUT.png");
     if (fs::exists(*out) && fs::path(*out).extension() != ".png")
         fail(*out + ": exists and is not a .png; not overwriting it");
+    const std::string* save = a.opt("--save-scene");
+    if (save && !a.opt("--ct")) fail("--save-scene writes the config of a --ct render (a SCENE is its own config)");
+    // Checked before the (long) render; written after it succeeded.
+    if (save && fs::exists(*save) && !a.flag("--force"))
+        fail(*save + ": exists; not overwriting it (use --force)");
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     Scene s = load(a, bar);
     if (s.plan.volumes.empty())
@@ -185,6 +258,11 @@ int cmd_render(const Args& a) {
     write_png(im, s.desc.background.data(), *out);
     std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
                 im.height);
+    if (save) {
+        write_file_atomically(*save, scene_files_json(s.desc, render_json_of(a)), a.flag("--force"));
+        std::printf("wrote %s (renders the same with: mvr render %s -o OUT.png)\n",
+                    fs::absolute(*save).lexically_normal().c_str(), save->c_str());
+    }
     if (a.flag("--stats") && !a.flag("--reference")) {
         std::printf("backend: %s (%s)\n", used.c_str(), reason.c_str());
         std::printf("%s\n", used == "gl" ? gl_stats.c_str() : stats.str().c_str());
@@ -305,17 +383,8 @@ std::pair<std::string, std::string> split_extension(const std::string& path) {
 
 void write_label_descriptions(const std::vector<LabelInfo>& labels, const std::string& path,
                               bool force) {
-    std::string text = "# ITK-SNAP Label Description File, written by mvr\n"
-                       "# IDX   -R-  -G-  -B-  -A--  VIS MSH  LABEL\n"
-                       "    0     0    0    0     0  0  0    \"Clear Label\"\n";
-    for (const auto& l : labels) {
-        char line[256];
-        std::snprintf(line, sizeof line, "%5d %5d %4d %4d %5.2f  1  1    \"%s\"\n", l.value,
-                      static_cast<int>(std::lround(l.color[0] * 255)),
-                      static_cast<int>(std::lround(l.color[1] * 255)),
-                      static_cast<int>(std::lround(l.color[2] * 255)), l.opacity, l.name.c_str());
-        text += line;
-    }
+    // Label 0 is the Clear Label, once (the phantom's table has a "background" 0 too).
+    std::string text = itksnap_label_text(labels);
     if (fs::exists(path) && !force) {
         // The same labels written again (another format of the phantom): nothing is lost.
         FILE* f = std::fopen(path.c_str(), "rb");

@@ -1,12 +1,14 @@
 #include "ui/scene/scene.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <set>
 
+#include "loaders/labels/labels.h"
 #include "loaders/tissue_split.h"
 #include "plugin/base/error.h"
 #include "plugin/base/json.h"
@@ -189,10 +191,12 @@ void parse_data(const Value& v, const std::string& file, const std::string& dir,
             d.labels = require_existing(r, *l, dir, json::as_string(*l, file, "\"labels\""),
                                         "label map");
         }
-        if (const Value* n = r.get("label_names"))
-            d.label_names = require_existing(r, *n, dir,
-                                             json::as_string(*n, file, "\"label_names\""),
-                                             "label description file");
+        if (const Value* n = r.get("label_names")) {
+            const std::string& name = json::as_string(*n, file, "\"label_names\"");
+            d.label_names = is_builtin_label_names(name)
+                                ? name
+                                : require_existing(r, *n, dir, name, "label description file");
+        }
     }
     r.finish();
 }
@@ -344,8 +348,39 @@ SceneDesc parse_scene_value(const Value& root, const std::string& path, const st
         parse_data(*d, path, dir, s.data);
     else
         r.error(root, "the scene needs \"data\" (e.g. {\"ct\": \"phantom\"})");
-    if (const Value* t = r.get("tissues")) {
-        if (!t->is_array()) r.error(*t, "\"tissues\" must be an array");
+    const Value* t = r.get("tissues");
+    if (t && (t->is_string() || t->is_object())) {
+        // Automatic tissues: "auto" or {"auto": true, "move": {"LABEL": "GROUP", ...}}.
+        s.tissues_line = t->line;
+        if (t->is_string() && t->string != "auto")
+            r.error(*t, "\"tissues\" must be an array of tissues or \"auto\", got \"" + t->string + "\"");
+        if (t->is_object()) {
+            ObjectReader tr(*t, path, "\"tissues\"");
+            if (!tr.boolean("auto", false))
+                tr.error(*t, "\"tissues\" as an object needs \"auto\": true (or give an array)");
+            if (const Value* mv = tr.get("move")) {
+                if (!mv->is_object()) tr.error(*mv, "\"move\" must be an object {\"LABEL\": \"GROUP\"}");
+                std::set<std::string> groups;
+                for (const auto& g : label_groups()) groups.insert(g.name);
+                for (const auto& kv : mv->object) {
+                    const std::string& g = json::as_string(kv.second, path, "a group name");
+                    if (!groups.count(g)) {
+                        std::string list;
+                        for (const auto& x : label_groups()) list += (list.empty() ? "" : ", ") + x.name;
+                        fail_at(path, kv.second.line, "unknown group \"" + g + "\" (" + list + ")");
+                    }
+                    s.auto_moves[kv.first] = g;
+                }
+            }
+            tr.finish();
+        }
+        if (s.data.kind == DataDesc::Kind::Cubes)
+            r.error(*t, "a \"cubes\" scene takes no \"tissues\" (its volumes are the cubes)");
+        s.tissues_auto = true;
+        t = nullptr;
+    }
+    if (t) {
+        if (!t->is_array()) r.error(*t, "\"tissues\" must be an array or \"auto\"");
         if (s.data.kind == DataDesc::Kind::Cubes)
             r.error(*t, "a \"cubes\" scene takes no \"tissues\" (its volumes are the cubes)");
         s.tissues_given = true;
@@ -359,10 +394,16 @@ SceneDesc parse_scene_value(const Value& root, const std::string& path, const st
     if (const Value* c = r.get("camera")) parse_camera(*c, path, s.camera);
     if (const Value* re = r.get("render")) parse_render(*re, path, s);
     r.finish();
-    if (!s.tissues_given && s.data.kind == DataDesc::Kind::Phantom) s.tissues = default_phantom_tissues();
+    if (!s.tissues_given && !s.tissues_auto && s.data.kind == DataDesc::Kind::Phantom)
+        s.tissues = default_phantom_tissues();
+    // A label map and no tissues: grouped automatically (data/label_groups.tsv).
     if (!s.tissues_given && s.data.kind == DataDesc::Kind::Files && !s.data.labels.empty() &&
         s.data.atlas_parcels == 0)
-        r.error(root, "a scene with a label map needs \"tissues\" (which labels form which volume)");
+        s.tissues_auto = true;
+    if (s.tissues_auto && s.data.atlas_parcels > 0)
+        fail_at(path, s.tissues_line, "\"atlas\" makes one volume per label; it takes no \"tissues\"");
+    if (s.tissues_auto && s.data.kind == DataDesc::Kind::Files && s.data.labels.empty())
+        fail_at(path, s.tissues_line, "\"tissues\": \"auto\" needs a label map (\"labels\")");
     return s;
 }
 
@@ -426,6 +467,53 @@ Grid integer_labels(Grid g, const std::string& file, std::vector<std::string>& n
     return out;
 }
 
+// "segmentations.nii.gz" and other names TotalSegmentator gives its multi-label output.
+bool looks_like_totalseg_file(const std::string& path) {
+    std::string f = fs::path(path).filename().string();
+    for (char& c : f) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return f == "segmentations.nii.gz" || f == "segmentations.nii" ||
+           f.find("totalseg") != std::string::npos;
+}
+
+// The automatic tissues: one per group of data/label_groups.tsv that has labels in the map,
+// in the table's order, with the group's preset; "skip" labels are not rendered. Which label
+// went where, and why, goes to plan.grouping.
+std::vector<TissueDesc> auto_tissues(const Grid& labels, const std::vector<LabelInfo>& names,
+                                     const SceneDesc& desc, RenderPlan& plan) {
+    std::vector<LabelAssignment> as;
+    try {
+        as = group_labels(label_values_present(labels), names, desc.auto_moves);
+    } catch (const Error& e) {
+        fail_at(desc.file, desc.tissues_line, e.what());
+    }
+    std::vector<TissueDesc> out;
+    size_t unnamed = 0;
+    for (const auto& g : label_groups()) {
+        std::vector<const LabelAssignment*> mine;
+        for (const auto& a : as)
+            if (a.group == g.name) mine.push_back(&a);
+        if (mine.empty()) continue;
+        for (const auto* a : mine) {
+            std::string label = std::to_string(a->value) + (a->name.empty() ? "" : " " + a->name);
+            plan.grouping.push_back(label + " -> " + g.name + ": " + a->why);
+            unnamed += a->name.empty();
+        }
+        if (g.name == "skip") continue;
+        TissueDesc t;
+        t.name = g.name;
+        t.line = desc.tissues_line;
+        for (const auto* a : mine) t.labels.push_back(a->value);
+        t.tf_source = "preset:" + g.preset;
+        t.tf = named_tf(g.preset, label_groups_source(), 0);
+        out.push_back(t);
+    }
+    if (unnamed)
+        plan.notes.push_back(std::to_string(unnamed) +
+                             " label(s) have no name, so they went to \"other\"; give the names "
+                             "with \"label_names\" (a label description file)");
+    return out;
+}
+
 }  // namespace
 
 Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volumes, double aspect) {
@@ -471,6 +559,7 @@ Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volume
 
 Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
     Scene scene;
+    std::vector<RenderVolume> framing;  // what the automatic camera fits: every non-empty tissue
     scene.desc = desc;
     RenderPlan& plan = scene.plan;
     plan.settings = desc.render;
@@ -538,7 +627,15 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 }
                 have_labels = true;
             }
-            if (!desc.data.label_names.empty()) names = load_label_descriptions(desc.data.label_names);
+            if (!desc.data.label_names.empty()) {
+                names = load_label_descriptions(desc.data.label_names);
+            } else if (have_labels && names.empty() && looks_like_totalseg_file(desc.data.labels)) {
+                names = totalseg_total_labels();
+                plan.notes.push_back(desc.data.labels +
+                                     ": no label names given; TotalSegmentator's output name, so "
+                                     "its \"total\" class order is assumed (set \"label_names\" "
+                                     "to say otherwise)");
+            }
         }
         scene.ct = ct;
         plan.ct_bytes = ct->bytes();
@@ -553,12 +650,16 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
 
         // Resolve label names and decide which tissues need a mask.
         std::vector<TissueDesc> tissues = desc.tissues;
+        if (desc.tissues_auto) {
+            if (!have_labels) fail(desc.file + ": \"tissues\": \"auto\" needs a label map");
+            tissues = auto_tissues(labels, names, desc, plan);
+        }
         if (desc.data.atlas_parcels > 0) {
             if (!have_labels) fail(desc.file + ": \"atlas\" needs a label map");
             if (desc.tissues_given) fail(desc.file + ": \"atlas\" replaces \"tissues\"; give one or the other");
             tissues = atlas_tissues(labels, names, desc.data.kind == DataDesc::Kind::Phantom);
         }
-        if (tissues.empty()) {
+        if (tissues.empty() && !desc.tissues_auto) {
             TissueDesc t;
             t.name = "ct";
             t.tf_source = "preset:ct-bone";
@@ -580,7 +681,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
             if (!t.labels.empty() && !have_labels)
                 fail_at(desc.file, t.line,
                         "tissue \"" + t.name + "\" lists labels, but the scene has no label map");
-            if (t.labels.empty() && have_labels && desc.tissues_given)
+            if (t.labels.empty() && have_labels && (desc.tissues_given || desc.tissues_auto))
                 fail_at(desc.file, t.line, "tissue \"" + t.name + "\" needs \"labels\"");
             if (!t.labels.empty()) requests.push_back({t.name, t.labels, t.visible});
         }
@@ -598,6 +699,7 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
         double ct_lo, ct_hi;
         ct->value_range(&ct_lo, &ct_hi);
         size_t ri = 0;
+        framing.clear();
         for (const auto& t : tissues) {
             PlanEntry e;
             e.name = t.name;
@@ -628,6 +730,9 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                      (v.crop.lo[2] + v.crop.hi[2]) * 0.5});
             }
             v.transform = t.transform.to_matrix(centre);
+            // Every tissue with voxels frames the automatic camera, visible or not, so that
+            // renders of subsets of one scene line up.
+            if (!v.crop.empty() && (e.label_voxels > 0 || t.labels.empty())) framing.push_back(v);
             if (!t.visible) {
                 e.reason = "invisible (\"visible\": false): no mask built, never sampled";
             } else if (e.label_voxels == 0) {
@@ -689,7 +794,8 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
         for (size_t b = a + 1; b < plan.volumes.size(); ++b)
             if (volumes_overlap(plan.volumes[a], plan.volumes[b]))
                 plan.overlaps.emplace_back(plan.volumes[a].name, plan.volumes[b].name);
-    scene.camera = scene_camera(desc.camera, plan.volumes,
+    if (desc.data.kind == DataDesc::Kind::Cubes || desc.data.atlas_parcels > 1) framing = plan.volumes;
+    scene.camera = scene_camera(desc.camera, framing,
                                 static_cast<double>(plan.settings.width) / plan.settings.height);
     return scene;
 }
@@ -728,6 +834,11 @@ std::string RenderPlan::str() const {
     for (const auto& e : entries)
         if (!e.kept) s += "  " + e.name + ": " + e.reason + "\n";
     for (const auto& n : notes) s += "note: " + n + "\n";
+    if (!grouping.empty()) {
+        s += std::string("grouping (automatic tissues, ") + label_groups_source() + "; move a label with "
+             "\"tissues\": {\"auto\": true, \"move\": {\"LABEL\": \"GROUP\"}}):\n";
+        for (const auto& g : grouping) s += "  " + g + "\n";
+    }
     if (overlaps.empty()) {
         s += "overlaps: none -- no two volume boxes intersect, so no sample ever needs the "
              "overlap combination\n";

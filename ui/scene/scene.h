@@ -5,6 +5,7 @@
 
 #include <array>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -77,6 +78,12 @@ struct SceneDesc {
     DataDesc data;
     bool tissues_given = false;
     std::vector<TissueDesc> tissues;
+    // "tissues": "auto" (also the default for a label map and no "tissues"): the labels are
+    // grouped into muscle, bone, organs, ... by data/label_groups.tsv at build time.
+    // "tissues": {"auto": true, "move": {"LABEL": "GROUP"}} moves labels (name or value).
+    bool tissues_auto = false;
+    std::map<std::string, std::string> auto_moves;
+    int tissues_line = 0;
     CameraDesc camera;
     RenderSettings render;
     bool sample_distance_given = false;
@@ -91,6 +98,16 @@ SceneDesc parse_scene(const std::string& path);
 SceneDesc default_scene();
 // "default" -> default_scene(), else parse_scene(path).
 SceneDesc load_scene_desc(const std::string& path_or_default);
+// A scene from files alone (`mvr render --ct CT --labels LABELS`): automatic tissues when a
+// label map is given, else the CT with "ct-bone". label_names may be "" or a built-in name
+// ("totalsegmentator"). Paths are made absolute; missing files fail naming them.
+SceneDesc scene_from_files(const std::string& ct, const std::string& labels,
+                           const std::string& label_names);
+// The config that reproduces a scene made by scene_from_files (data, automatic tissues,
+// camera view and angles); `render_json` is the "render" object's text ("" for none).
+std::string scene_files_json(const SceneDesc& d, const std::string& render_json);
+// The six standard views, for messages: "anterior, posterior, left, right, superior, inferior".
+bool is_standard_view(const std::string& view);
 
 // What the render plan says about one tissue volume.
 struct PlanEntry {
@@ -110,6 +127,7 @@ struct RenderPlan {
     std::vector<RenderVolume> volumes;  // what is rendered, in order
     std::vector<PlanEntry> entries;     // every tissue, kept or not
     std::vector<std::string> notes;     // loader notes, unassigned labels, ...
+    std::vector<std::string> grouping;  // automatic tissues: which label went where and why
     std::vector<std::pair<std::string, std::string>> overlaps;  // pairs of overlapping boxes
     size_t ct_bytes = 0, label_bytes = 0, mask_bytes = 0, table_bytes = 0;  // table_bytes: TF tables and bricks
     std::string ct_description;
