@@ -53,11 +53,34 @@ const char* kUsage =
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
     "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none] [--sample-array]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
+    "  mvr bench --work-precision [--quick] [--out DIR] [--figures DIR] [--size WxH]\n"
+    "            [--scene NAME] [--configs DIR] [--no-convergence]\n"
     "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
     "                  the stability suite (stiff and extreme cases) and the convergence orders\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
+
+// The usage lines of one command ("mvr CMD ..." and the indented lines that follow), and
+// the closing paragraph; "" for an unknown command.
+std::string command_usage(const std::string& cmd) {
+    std::string out, line, tail;
+    bool mine = false, in_tail = false;
+    for (const char* p = kUsage; *p; ++p) {
+        line += *p;
+        if (*p != '\n') continue;
+        if (line.rfind("  mvr ", 0) == 0) {
+            mine = line.rfind("  mvr " + cmd + " ", 0) == 0 || line == "  mvr " + cmd + "\n";
+        } else if (line.rfind("  ", 0) != 0 && line != "usage:\n") {
+            in_tail = true;
+            mine = false;
+        }
+        if (mine) out += line;
+        if (in_tail) tail += line;
+        line.clear();
+    }
+    return out.empty() ? "" : "usage:\n" + out + tail;
+}
 
 struct Args {
     std::string command;
@@ -448,11 +471,20 @@ int cmd_phantom(const Args& a) {
 
 int main(int argc, char** argv) {
     try {
+        // --help / -h after any command: that command's usage.
+        if (argc >= 3)
+            for (int i = 2; i < argc; ++i)
+                if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+                    std::string u = command_usage(argv[1]);
+                    if (u.empty()) break;  // unknown command: reported below
+                    std::fputs(u.c_str(), stdout);
+                    return 0;
+                }
         if (argc >= 2 && std::string(argv[1]) == "bench") return cmd_bench(argc, argv);
         if (argc >= 2 && std::string(argv[1]) == "check") return cmd_check(argc, argv);
         Args a = parse_args(argc, argv);
         if (a.command.empty() || a.command == "help" || a.command == "--help" ||
-            a.command == "-h" || a.flag("--help") || a.flag("-h")) {
+            a.command == "-h") {
             std::fputs(kUsage, a.command.empty() ? stderr : stdout);
             return a.command.empty() ? 2 : 0;
         }
