@@ -20,11 +20,12 @@ Scene phantom_scene(int px) {
     return build_scene(d);
 }
 
-// The bench's view of its cubes (turned 30 degrees, raised 20), square.
+// The bench's view of its cubes (ui/bench/bench.cpp: the same camera since before issue 23
+// gave azimuth and elevation VTK's signs), square.
 Camera bench_view(const std::vector<RenderVolume>& volumes) {
     CameraDesc cd;
-    cd.azimuth = 30;
-    cd.elevation = 20;
+    cd.azimuth = -30;
+    cd.elevation = -20;
     return scene_camera(cd, volumes, 1.0);
 }
 

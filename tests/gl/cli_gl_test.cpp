@@ -41,7 +41,7 @@ const char* kPhantom =
         "render": {"size": [96, 80], "background": [0.1, 0.2, 0.3]%s}})";
 const char* kCubes =
     R"({"data": {"cubes": {"count": 3, "size": 32, "gap": -0.4}},
-        "camera": {"view": "anterior", "azimuth": 30, "elevation": 20},
+        "camera": {"view": "anterior", "azimuth": -30, "elevation": -20},
         "render": {"size": [96, 96], "overlap": "sequential"%s}})";
 
 std::string config(const std::string& dir, const char* tmpl, const std::string& extra = "") {

@@ -99,8 +99,10 @@ Scene cubes_scene(int count, int size, double gap, int px) {
     d.data.cubes.gap = gap;
     d.render.width = d.render.height = px;
     d.camera.view = "anterior";
-    d.camera.azimuth = 35;
-    d.camera.elevation = 25;
+    // The camera this test was set up with (azimuth and elevation took VTK's signs in
+    // issue 23; these are the old angles in the new convention).
+    d.camera.azimuth = -35;
+    d.camera.elevation = -25;
     return build_scene(d);
 }
 

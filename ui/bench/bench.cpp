@@ -212,8 +212,10 @@ BenchReport run_bench(const BenchOptions& o, std::ostream& log) {
         CubesScene cs = make_cubes(d);
         CameraDesc cd;
         cd.view = "anterior";
-        cd.azimuth = 30;
-        cd.elevation = 20;
+        // The camera of every benchmark figure so far: azimuth and elevation had the opposite
+        // signs of VTK's until issue 23, which flipped them.
+        cd.azimuth = -30;
+        cd.elevation = -20;
         Camera base = scene_camera(cd, cs.volumes, static_cast<double>(o.width) / o.height);
         RenderSettings st;
         st.width = o.width;

@@ -546,10 +546,14 @@ Camera scene_camera(const CameraDesc& c, const std::vector<RenderVolume>& volume
     if (c.view == "superior") dir = {0, 0, -1}, up = {0, -1, 0};
     if (c.view == "inferior") dir = {0, 0, 1}, up = {0, -1, 0};
     if (length(cross(dir, c.view_up)) > 1e-9 && c.view_up.z != 1.0) up = c.view_up;
-    // VTK semantics: azimuth about the view up, elevation about the right axis, roll about dir.
-    dir = Mat4::rotate(-c.azimuth, up).vector(dir);
+    // vtkCamera's Azimuth, then Elevation, then Roll (tests/vtk/camera_angles_test.cpp checks
+    // against VTK): Azimuth(a) turns the position about the view up by +a, Elevation(e) about
+    // the camera's left (-right) by +e, so a positive elevation raises the camera towards the
+    // view up and it looks down. The direction of projection turns with the position: about up
+    // by +a, about right by -e.
+    dir = Mat4::rotate(c.azimuth, up).vector(dir);
     Vec3 right = normalize(cross(dir, up));
-    dir = Mat4::rotate(c.elevation, right).vector(dir);
+    dir = Mat4::rotate(-c.elevation, right).vector(dir);
     up = normalize(cross(right, dir));
     up = Mat4::rotate(c.roll, dir).vector(up);
     cam = fit_camera(lo, hi, dir, up, c.view_angle, c.zoom, aspect);
