@@ -59,7 +59,8 @@ struct SeriesSummary {
     size_t files = 0;                        // files of the series that hold usable image frames
     size_t frames = 0;                       // image frames (slices) in those files
     std::array<int, 3> dims{0, 0, 0};        // columns, rows, slices (distinct positions)
-    std::array<double, 3> spacing{0, 0, 0};  // column, row spacing; median slice gap (0: n/a)
+    std::array<double, 3> spacing{0, 0, 0};  // column, row spacing; slice spacing as loaded
+    std::string spacing_source;  // one slice: where its spacing came from (SliceThickness, ...)
     std::array<double, 6> orientation{1, 0, 0, 0, 1, 0};  // ImageOrientationPatient
     bool is_seg = false;
 };

@@ -86,9 +86,10 @@ std::string describe(const std::string& path) {
                            x.description.empty() ? "" : ("\"" + x.description + "\"").c_str());
         s += printf_string(
             "    %zu %s in %zu file(s); dims %d x %d x %d; spacing %.6g x %.6g x "
-            "%.6g mm\n",
+            "%.6g mm%s\n",
             x.frames, x.is_seg ? "frame(s)" : "slice(s)", x.files, x.dims[0], x.dims[1], x.dims[2],
-            x.spacing[0], x.spacing[1], x.spacing[2]);
+            x.spacing[0], x.spacing[1], x.spacing[2],
+            x.spacing_source.empty() ? "" : (" (one slice: " + x.spacing_source + ")").c_str());
         s += printf_string("    orientation %.4g %.4g %.4g  %.4g %.4g %.4g\n", x.orientation[0],
                            x.orientation[1], x.orientation[2], x.orientation[3], x.orientation[4],
                            x.orientation[5]);

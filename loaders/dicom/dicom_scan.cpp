@@ -376,10 +376,17 @@ SeriesSummary summarize(const SeriesGroup& g) {
         if (u.empty() || x - u.back() > 1e-3) u.push_back(x);
     s.dims[2] = static_cast<int>(std::max<size_t>(u.size(), d.empty() ? g.frames : 1));
     if (u.size() > 1) {
-        std::vector<double> gaps;
-        for (size_t i = 1; i < u.size(); ++i) gaps.push_back(u[i] - u[i - 1]);
-        std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
-        s.spacing[2] = gaps[gaps.size() / 2];
+        // As the loader takes it for an evenly spaced stack (dicom_series.cpp): the span over
+        // the gaps, so the summary and the loaded geometry print one number.
+        s.spacing[2] = (u.back() - u.front()) / static_cast<double>(u.size() - 1);
+    } else {
+        // One slice: what the loader takes too.
+        s.spacing[2] = f0.spacing_between > 0 ? f0.spacing_between
+                       : f0.slice_thickness > 0 ? f0.slice_thickness
+                                                : 1.0;
+        s.spacing_source = f0.spacing_between > 0   ? "SpacingBetweenSlices"
+                           : f0.slice_thickness > 0 ? "SliceThickness"
+                                                    : "nothing better known";
     }
     return s;
 }

@@ -150,3 +150,20 @@ TEST(OneCommand, PhantomLabelFileReadsBack) {
     Result r = mvr_run("phantom -o " + dir + "/ph.nrrd --size 48");
     EXPECT_EQ(r.code, 0) << r.err;
 }
+
+TEST(OneCommand, WorkPrecisionRunsOutsideTheRepository) {
+    // It read sample_configs/ from the working directory only.
+    std::string dir = tu::temp_dir("wp_outside");
+    std::string cmd = "cd " + dir + " && " + std::string(MVR_BINARY_DIR) +
+                      "/mvr bench --work-precision --quick --scene overlapped --no-convergence --size 16x16 --out " +
+                      dir + "/wp >" + dir + "/out 2>" + dir + "/err";
+    int st = std::system(cmd.c_str());
+    ASSERT_TRUE(WIFEXITED(st));
+    EXPECT_EQ(WEXITSTATUS(st), 0) << tu::read_text(dir + "/err");
+    EXPECT_TRUE(fs::exists(dir + "/wp/work_precision.csv"));
+    EXPECT_NE(tu::read_text(dir + "/wp/work_precision.csv").find("overlapped"), std::string::npos);
+    // A wrong --configs still says what is missing.
+    Result r = mvr_run("bench --work-precision --quick --scene overlapped --configs " + dir + "/none --out " + dir + "/wp2");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find(dir + "/none/overlapped.json"), std::string::npos) << r.err;
+}

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "tests/dicom/dicom_fixtures.h"
+#include "ui/scene/scene.h"
 
 using namespace mvr;
 using namespace mvr::dicom_test;
@@ -48,4 +49,80 @@ TEST(DicomCli, InfoListsSeriesProblemsAndSegments) {
     out = run_mvr("info " + pydicom("rtplan.dcm"), &code);
     EXPECT_NE(code, 0);
     EXPECT_CONTAINS(out, "not an image (RTPlanStorage");
+}
+
+namespace {
+
+// "spacing A x B x C mm" after `key` in `out`: the three numbers.
+std::array<double, 3> spacing_after(const std::string& out, const std::string& key) {
+    size_t p = out.find(key);
+    std::array<double, 3> s{-1, -1, -1};
+    if (p == std::string::npos) return s;
+    std::sscanf(out.c_str() + p + key.size(), "%lf x %lf x %lf", &s[0], &s[1], &s[2]);
+    return s;
+}
+
+}  // namespace
+
+TEST(DicomCli, InfoSummaryAndGeometryGiveOneSliceSpacing) {
+    if (!fs::exists(std::string(MVR_BINARY_DIR) + "/mvr")) GTEST_SKIP() << "mvr not built";
+    // An oblique series: the summary's slice spacing is the geometry's.
+    Phantom ph = oblique_phantom(40);
+    std::string dir = mt::temp_dir("dicom_info_oblique");
+    dicom::write_series(ph.ct, dir + "/ct", {});
+    int code = 0;
+    std::string out = run_mvr("info " + dir + "/ct", &code);
+    ASSERT_EQ(code, 0) << out;
+    auto summary = spacing_after(out, "; spacing ");
+    auto geometry = spacing_after(out, "\nspacing: ");
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(summary[a], geometry[a], 5e-6 * geometry[a]) << a << "\n" << out;
+    // A single slice: the spacing the loader takes, never 0.
+    if (!have_pydicom("CT_small.dcm")) return;
+    out = run_mvr("info " + pydicom("CT_small.dcm"), &code);
+    ASSERT_EQ(code, 0) << out;
+    EXPECT_CONTAINS(out, "spacing 0.661468 x 0.661468 x 5 mm (one slice: SpacingBetweenSlices)");
+    EXPECT_CONTAINS(out, "\nspacing: 0.661468 x 0.661468 x 5 mm");
+}
+
+TEST(DicomCli, InfoReportsATruncatedFileOnceAndNoRescaledLabels) {
+    if (!fs::exists(std::string(MVR_BINARY_DIR) + "/mvr")) GTEST_SKIP() << "mvr not built";
+    int code = 0;
+    if (have_pydicom("MR_truncated.dcm")) {
+        std::string out = run_mvr("info " + pydicom("MR_truncated.dcm"), &code);  // stdout + stderr
+        EXPECT_NE(code, 0);
+        size_t n = 0;
+        for (size_t p = out.find("truncated DICOM file"); p != std::string::npos;
+             p = out.find("truncated DICOM file", p + 1))
+            ++n;
+        EXPECT_EQ(n, 1u) << out;
+    }
+    // Enhanced CT with a rescale: a few distinct stored values, but they are intensities.
+    Grid g = ramp_grid(6, 5, 4);
+    for (size_t v = 0; v < g.voxel_count(); ++v) g.set_stored(v, 100 + 10 * (v % 3));
+    std::string dir = mt::temp_dir("dicom_info_enhanced");
+    dicom::SeriesWriteOptions o;
+    o.enhanced = true;
+    o.rescale_slope = 0.5;
+    o.rescale_intercept = -1000;
+    dicom::write_series(g, dir, o);
+    std::string out = run_mvr("info " + dir, &code);
+    ASSERT_EQ(code, 0) << out;
+    EXPECT_CONTAINS(out, "labels: none (the values are rescaled intensities, not a label map)");
+    EXPECT_EQ(out.find("labels (3 values)"), std::string::npos) << out;
+}
+
+TEST(DicomCli, SceneConfigSelectsASeries) {
+    // docs/dicom.md: "ct": "dir#series=UID" in a scene config picks that series.
+    std::string dir = mt::temp_dir("dicom_scene_series");
+    dicom::SeriesWriteOptions a, b;
+    a.series_uid = "1.2.826.0.1.3680043.2.1125.1";
+    b.series_uid = "1.2.826.0.1.3680043.2.1125.2";
+    dicom::write_series(ramp_grid(6, 5, 4), dir + "/ct/a", a);
+    dicom::write_series(ramp_grid(7, 5, 9), dir + "/ct/b", b);
+    for (const auto& [uid, slices] : {std::pair<std::string, int>{a.series_uid, 4}, {b.series_uid, 9}}) {
+        mt::write_text(dir + "/s.json", "{\"data\": {\"ct\": \"ct#series=" + uid + "\"}, \"render\": {\"size\": [8, 8]}}");
+        Scene s = build_scene(parse_scene(dir + "/s.json"));
+        ASSERT_TRUE(s.ct);
+        EXPECT_EQ(s.ct->dims[2], slices) << uid;
+    }
 }

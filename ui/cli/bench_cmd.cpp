@@ -57,10 +57,33 @@ int cmd_error_vs_time(int argc, char** argv) {
     return 0;
 }
 
+namespace {
+
+// The repository's sample_configs/ for a run from anywhere: the working directory's, else the
+// one beside the build folder holding this binary (build/mvr -> sample_configs/).
+std::string find_sample_configs() {
+    namespace fs = std::filesystem;
+    std::vector<fs::path> tried = {fs::path("sample_configs")};
+    std::error_code ec;
+    fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (!ec) {
+        tried.push_back(exe.parent_path() / "sample_configs");
+        tried.push_back(exe.parent_path().parent_path() / "sample_configs");
+    }
+    for (const auto& d : tried)
+        if (fs::exists(d / "overlapped.json", ec)) return d.lexically_normal().string();
+    std::string list;
+    for (const auto& d : tried) list += (list.empty() ? "" : ", ") + fs::absolute(d).lexically_normal().string();
+    fail("--work-precision: sample_configs/overlapped.json not found (looked in " + list +
+         "); give the folder with --configs DIR");
+}
+
+}  // namespace
+
 // mvr bench --work-precision: error against run time of every integrator (work_precision.h).
 int cmd_work_precision(int argc, char** argv) {
     WpOptions o;
-    bool size_given = false;
+    bool size_given = false, configs_given = false;
     for (int i = 2; i < argc; ++i) {
         std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -76,6 +99,7 @@ int cmd_work_precision(int argc, char** argv) {
             o.figures_dir = value();
         } else if (a == "--configs") {
             o.configs_dir = value();
+            configs_given = true;
         } else if (a == "--scene") {
             o.only.push_back(value());
         } else if (a == "--no-convergence") {
@@ -90,6 +114,7 @@ int cmd_work_precision(int argc, char** argv) {
         }
     }
     if (o.quick && !size_given) o.width = o.height = 64;
+    if (!configs_given) o.configs_dir = find_sample_configs();
     std::filesystem::create_directories(o.out_dir);
     WpReport r = run_work_precision(o, std::cerr);
     std::vector<std::string> pngs = write_work_precision(r, o);

@@ -341,8 +341,12 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
     std::printf("scalar range: [%g, %g]%s\n", lo, hi,
                 nans ? (" (" + std::to_string(nans) + " NaN voxels)").c_str() : "");
     for (const auto& n : notes) std::printf("note: %s\n", n.c_str());
-    // Integer images with few distinct values are listed as label maps.
-    if (scalar_is_integer(g.type)) {
+    // Integer images with few distinct values are listed as label maps; rescaled values
+    // (Enhanced CT, slope or intercept) are intensities, never labels.
+    const bool rescaled = g.rescale_slope != 1.0 || g.rescale_intercept != 0.0;
+    if (scalar_is_integer(g.type) && rescaled) {
+        std::printf("labels: none (the values are rescaled intensities, not a label map)\n");
+    } else if (scalar_is_integer(g.type)) {
         std::map<int64_t, size_t> hist;
         bool many = false;
         for (size_t v = 0; v < g.voxel_count() && !many; ++v) {
@@ -384,7 +388,11 @@ int cmd_info(const Args& a) {
         return 0;
     }
     // DICOM: the series (or SEG segments) found and what could not be read, then the load.
-    if (format_from_path(f) == ImageFormat::Dicom) std::printf("%s\n", dicom::describe(f).c_str());
+    // A file that cannot even be scanned ("DICOM: <why>") is reported once, by the load below.
+    if (format_from_path(f) == ImageFormat::Dicom) {
+        std::string d = dicom::describe(f);
+        if (d.rfind("DICOM: ", 0) != 0) std::printf("%s\n", d.c_str());
+    }
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     LoadOptions lo;
     lo.progress = [&](double x) { bar.update("load", x); };
