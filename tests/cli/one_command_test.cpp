@@ -167,3 +167,22 @@ TEST(OneCommand, WorkPrecisionRunsOutsideTheRepository) {
     EXPECT_NE(r.code, 0);
     EXPECT_NE(r.err.find(dir + "/none/overlapped.json"), std::string::npos) << r.err;
 }
+
+TEST(OneCommand, PhantomMasksAsTotalSegmentatorFolder) {
+    // mvr phantom --masks writes TotalSegmentator's layout; one command renders it grouped.
+    std::string dir = tu::temp_dir("one_masks");
+    Result r = mvr_run("phantom -o " + dir + "/ph.nii.gz --size 48 --masks");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/ph_segmentations/femur_left.nii.gz"));
+    EXPECT_FALSE(fs::exists(dir + "/ph_segmentations/background.nii.gz"));
+    r = mvr_run("plan --ct " + dir + "/ph.nii.gz --labels " + dir + "/ph_segmentations");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("75 femur_left -> bone: name \"femur_left\""), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("80 gluteus_maximus_left -> muscle"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("21 urinary_bladder -> organs"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("kept (3 of 3 volumes)"), std::string::npos) << r.out;
+    r = mvr_run("render --ct " + dir + "/ph.nii.gz --labels " + dir + "/ph_segmentations -o " + dir +
+                "/x.png --size 64x64");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_GT(coverage(read_png(dir + "/x.png")), 0.2);
+}

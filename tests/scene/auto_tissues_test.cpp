@@ -236,6 +236,16 @@ TEST(AutoTissues, DescriptionFormats) {
     ASSERT_EQ(s.plan.entries.size(), 1u);
     EXPECT_EQ(s.plan.entries[0].name, "other");
     EXPECT_NE(s.plan.str().find("5 label(s) have no name"), std::string::npos) << s.plan.str();
+    // An unnamed label around everything (k-means labels the background too) is not drawn.
+    Grid around = synthetic_labels({1, 2, 3, 4, 5});
+    for (size_t v = 0; v < around.voxel_count(); ++v)
+        if (around.stored(v) == 0) around.set_stored(v, 9);
+    save_image(around, dir + "/around.nii.gz");
+    s = build_scene(parse_scene(scene_file(dir, "{\"ct\": \"ct.nii.gz\", \"labels\": \"around.nii.gz\"}")));
+    EXPECT_EQ(s.plan.entries[0].labels, (std::vector<int>{1, 2, 3, 4, 5}));
+    EXPECT_NE(s.plan.str().find("9 -> skip: no name, and it fills all eight corners of the grid"),
+              std::string::npos)
+        << s.plan.str();
 }
 
 TEST(AutoTissues, PhantomAutoMatchesItsTable) {

@@ -49,7 +49,9 @@ const char* kUsage =
     "                  data/label_groups.tsv; --save-scene writes the config that reproduces it\n"
     "  mvr plan [SCENE | --ct CT --labels LABELS ...] [--size WxH] [--backend cpu|gl|auto]\n"
     "  mvr info FILE | phantom [--size N]\n"
-    "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
+    "  mvr phantom -o PATH [--size N] [--no-noise] [--force] [--masks]\n"
+    "                  --masks: also PATH's name + _segmentations/, one NIfTI mask per label\n"
+    "                  named by class (TotalSegmentator's folder layout)\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
     "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none] [--sample-array]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
@@ -103,7 +105,7 @@ Args parse_args(int argc, char** argv) {
         "--integrator", "--tolerance", "--ct", "--labels", "--label-names", "--view",
         "--save-scene"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
-                                                   "--no-noise", "--sample-array", "--help", "-h"};
+                                                   "--no-noise", "--sample-array", "--help", "-h", "--masks"};
     Args a;
     if (argc < 2) return a;
     a.command = argv[1];
@@ -360,8 +362,10 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
             std::printf("labels (%zu values):\n", hist.size());
             for (const auto& kv : hist) {
                 auto it = by_value.find(static_cast<int>(kv.first));
-                std::printf("  %6lld %12zu voxels  %s\n", static_cast<long long>(kv.first), kv.second,
-                            it != by_value.end() ? it->second->name.c_str() : "");
+                std::string group;  // what "tissues": "auto" would do with it
+                if (kv.first != 0 && it != by_value.end()) group = "  -> " + group_label(*it->second).group;
+                std::printf("  %6lld %12zu voxels  %s%s\n", static_cast<long long>(kv.first), kv.second,
+                            it != by_value.end() ? it->second->name.c_str() : "", group.c_str());
             }
         } else {
             std::printf("labels: more than 256 distinct values; not a label map\n");
@@ -370,8 +374,9 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
     if (!segments.empty()) {
         std::printf("segments (%zu):\n", segments.size());
         for (const auto& s : segments)
-            std::printf("  %3d %-30s colour %.3f %.3f %.3f\n", s.value, s.name.c_str(), s.color[0],
-                        s.color[1], s.color[2]);
+            std::printf("  %3d %-30s colour %.3f %.3f %.3f%s\n", s.value, s.name.c_str(), s.color[0],
+                        s.color[1], s.color[2],
+                        s.code.empty() ? "" : ("  code " + s.code + " (" + s.code_meaning + ")").c_str());
     }
 }
 
@@ -470,6 +475,19 @@ int cmd_phantom(const Args& a) {
     save_image(p.labels, lab_path, lab_opt, force);
     write_label_descriptions(p.labels_info, desc_path, force);
     std::printf("wrote %s\nwrote %s\nwrote %s\n", ct_path.c_str(), lab_path.c_str(), desc_path.c_str());
+    if (a.flag("--masks")) {
+        // TotalSegmentator's default output: a folder with one 0/1 mask per class.
+        std::string dir = (ext.empty() ? (fs::path(*out) / "segmentations").string() : base + "_segmentations");
+        fs::create_directories(dir);
+        for (const auto& l : p.labels_info) {
+            if (l.value == 0) continue;
+            Grid m = p.labels;
+            m.allocate();
+            for (size_t v = 0; v < m.voxel_count(); ++v) m.set_stored(v, p.labels.stored(v) == l.value ? 1 : 0);
+            save_image(m, dir + "/" + l.name + ".nii.gz", {}, force);
+        }
+        std::printf("wrote %s/ (%zu masks)\n", dir.c_str(), p.labels_info.size() - 1);
+    }
     if (ext.empty())
         std::printf("(PNG slices store HU + 1024: read them with \"rescale_intercept\": -1024)\n");
     return 0;

@@ -486,6 +486,26 @@ std::vector<TissueDesc> auto_tissues(const Grid& labels, const std::vector<Label
     } catch (const Error& e) {
         fail_at(desc.file, desc.tissues_line, e.what());
     }
+    // An unnamed label in all eight corners of the grid is the background around the body
+    // (k-means and other unnamed segmentations label it too): not rendered, unless moved.
+    {
+        std::set<int64_t> corner;
+        bool first = true;
+        for (int c = 0; c < 8; ++c) {
+            size_t v = labels.index((c & 1) ? labels.dims[0] - 1 : 0, (c & 2) ? labels.dims[1] - 1 : 0,
+                                    (c & 4) ? labels.dims[2] - 1 : 0);
+            int64_t l = static_cast<int64_t>(labels.stored(v));
+            if (first || corner.count(l)) corner = {l};
+            else corner.clear();
+            first = false;
+            if (corner.empty()) break;
+        }
+        for (auto& a : as)
+            if (a.name.empty() && corner.count(a.value) && !desc.auto_moves.count(std::to_string(a.value))) {
+                a.group = "skip";
+                a.why = "no name, and it fills all eight corners of the grid: background";
+            }
+    }
     std::vector<TissueDesc> out;
     size_t unnamed = 0;
     for (const auto& g : label_groups()) {
