@@ -258,3 +258,26 @@ TEST(AutoTissues, PhantomAutoMatchesItsTable) {
     std::string plan = a.plan.str();
     EXPECT_NE(plan.find("1 skin -> skip"), std::string::npos) << plan;
 }
+
+TEST(SceneCamera, InvisibleTissuesFrameTheAutomaticCamera) {
+    // Renders of subsets of one scene line up: "visible": false leaves the framing alone.
+    std::string dir = mt::temp_dir("invisible_frame");
+    auto config = [&](bool organs_visible, bool bone_visible) {
+        std::string path = dir + "/s.json";
+        mt::write_text(path, std::string("{\"data\": {\"ct\": \"phantom\", \"phantom\": {\"size\": 48}}, \"tissues\": [") +
+                                 "{\"name\": \"muscle\", \"labels\": [11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23], "
+                                 "\"transfer_function\": \"preset:mvr-muscle\", \"visible\": false}," +
+                                 "{\"name\": \"bone\", \"labels\": [31, 32, 33, 34, 35, 36, 37], \"visible\": " +
+                                 (bone_visible ? "true" : "false") + ", \"transfer_function\": \"preset:mvr-bone\"}," +
+                                 "{\"name\": \"organs\", \"labels\": [41, 42, 43], \"visible\": " +
+                                 (organs_visible ? "true" : "false") + ", \"transfer_function\": \"preset:mvr-organs\"}]}");
+        return build_scene(parse_scene(path));
+    };
+    Scene all = config(true, true), bone = config(false, true), organs = config(true, false);
+    EXPECT_EQ(bone.plan.volumes.size(), 1u);
+    EXPECT_EQ(organs.plan.volumes.size(), 1u);
+    for (const Scene* s : {&bone, &organs}) {
+        EXPECT_LT(length(s->camera.position - all.camera.position), 1e-9);
+        EXPECT_LT(length(s->camera.focal_point - all.camera.focal_point), 1e-9);
+    }
+}

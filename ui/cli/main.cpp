@@ -469,6 +469,8 @@ int cmd_phantom(const Args& a) {
         lab_path = base + "_labels" + ext;
         desc_path = base + "_labels.txt";
     }
+    // The folder of -o is made when missing (mvr phantom -o /tmp/new/ct.nii.gz).
+    if (fs::path(ct_path).has_parent_path()) fs::create_directories(fs::path(ct_path).parent_path());
     Phantom p = make_pelvis_phantom(po);
     if (ext == ".seg.nrrd") lab_opt.segments = p.labels_info;
     save_image(p.ct, ct_path, ct_opt, force);
