@@ -395,7 +395,13 @@ void write_seg(const Grid& labels, const std::vector<LabelInfo>& segments, const
     for (const auto& s : segments) {
         DcmSegment* sg = nullptr;
         CodeSequenceMacro category("85756007", "SCT", "Tissue");
-        CodeSequenceMacro type("85756007", "SCT", s.name.empty() ? "Tissue" : s.name.c_str());
+        // The label's own terminology code when it has one ("SCT:10200004"), else "Tissue"
+        // with the name as its meaning.
+        const size_t colon = s.code.find(':');
+        const bool coded = colon != std::string::npos && colon > 0 && colon + 1 < s.code.size();
+        const std::string meaning = !s.code_meaning.empty() ? s.code_meaning : s.name.empty() ? "Tissue" : s.name;
+        CodeSequenceMacro type(coded ? s.code.substr(colon + 1).c_str() : "85756007",
+                               coded ? s.code.substr(0, colon).c_str() : "SCT", meaning.c_str());
         check(DcmSegment::create(sg, s.name.empty() ? "segment" : s.name.c_str(), category, type,
                                  DcmSegTypes::SAT_MANUAL),
               path + ": segment " + s.name);

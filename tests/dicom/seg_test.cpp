@@ -7,6 +7,7 @@
 #include <map>
 
 #include "tests/dicom/dicom_fixtures.h"
+#include "loaders/labels/labels.h"
 #include "ui/scene/scene.h"
 
 using namespace mvr;
@@ -236,4 +237,22 @@ TEST(DicomSeg, SceneWithDicomCtAndSegRenders) {
         EXPECT_GT(lit, 200u) << plan;
         EXPECT_EQ(count_non_finite(im), 0u);
     }
+}
+
+TEST(DicomSeg, TerminologyCodesRoundTripAndGroup) {
+    // What mvr writes it reads back: the segmented property type code, and with it the group.
+    Phantom ph = oblique_phantom(32);
+    std::string dir = mt::temp_dir("dicom_seg_codes");
+    LabelInfo hip{31, "Segment 1", {1, 0, 0}, 1, true, "SCT:272673000", "Bone"};
+    LabelInfo bladder{41, "urinary_bladder", {1, 1, 0}, 1, true};
+    dicom::write_seg(ph.labels, {hip, bladder}, dir + "/c.dcm", {});
+    LoadedImage li = load_image(dir + "/c.dcm");
+    ASSERT_EQ(li.segments.size(), 2u);
+    EXPECT_EQ(li.segments[0].name, "Segment 1");
+    EXPECT_EQ(li.segments[0].code, "SCT:272673000");
+    EXPECT_EQ(li.segments[0].code_meaning, "Bone");
+    EXPECT_EQ(group_label(li.segments[0]).group, "bone");
+    EXPECT_EQ(li.segments[1].code, "SCT:85756007");  // "Tissue", the name as its meaning
+    EXPECT_EQ(li.segments[1].code_meaning, "urinary_bladder");
+    EXPECT_EQ(group_label(li.segments[1]).group, "organs");
 }
