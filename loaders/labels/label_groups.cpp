@@ -229,6 +229,22 @@ std::vector<LabelAssignment> group_labels(const std::vector<int64_t>& values,
 }
 
 std::vector<int64_t> label_values_present(const Grid& g) {
+    if (g.type == ScalarType::UInt8 || g.type == ScalarType::UInt16) {
+        // A dense count over the stored type: one pass, no per-voxel conversion.
+        std::vector<bool> seen(g.type == ScalarType::UInt8 ? 256 : 65536, false);
+        const size_t n = g.voxel_count();
+        if (g.type == ScalarType::UInt8) {
+            const uint8_t* d = g.as<uint8_t>();
+            for (size_t v = 0; v < n; ++v) seen[d[v]] = true;
+        } else {
+            const uint16_t* d = g.as<uint16_t>();
+            for (size_t v = 0; v < n; ++v) seen[d[v]] = true;
+        }
+        std::vector<int64_t> out;
+        for (size_t l = 1; l < seen.size(); ++l)
+            if (seen[l]) out.push_back(static_cast<int64_t>(l));
+        return out;
+    }
     std::set<int64_t> out;
     std::vector<bool> seen(65536, false);
     for (size_t v = 0; v < g.voxel_count(); ++v) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <map>
+#include <type_traits>
 
 #include "loaders/labels/labels.h"
 #include "plugin/base/error.h"
@@ -140,16 +141,38 @@ LoadedImage load_mask_folder(const std::string& dir, const LoadOptions& options)
                  "); the masks of one folder must share one grid");
         }
         const int v = value[f];
-        for (size_t i = 0; i < g.voxel_count(); ++i) {
-            if (m.grid.stored(i) == 0) continue;
-            ++counts[f];
-            double old = g.stored(i);
-            if (old != 0) {
-                ++overlaps;
-                if (old > v) continue;
+        // Masks are 0/1 bytes as a rule (TotalSegmentator writes uint8): a byte loop; any
+        // other type through the generic accessors.
+        auto merge = [&](auto* out) {
+            using O = std::remove_pointer_t<decltype(out)>;
+            const size_t n = g.voxel_count();
+            if (m.grid.type == ScalarType::UInt8 || m.grid.type == ScalarType::Int8) {
+                const uint8_t* in = m.grid.data->data();
+                for (size_t i = 0; i < n; ++i) {
+                    if (!in[i]) continue;
+                    ++counts[f];
+                    if (out[i]) {
+                        ++overlaps;
+                        if (out[i] > v) continue;
+                    }
+                    out[i] = static_cast<O>(v);
+                }
+            } else {
+                for (size_t i = 0; i < n; ++i) {
+                    if (m.grid.stored(i) == 0) continue;
+                    ++counts[f];
+                    if (out[i]) {
+                        ++overlaps;
+                        if (out[i] > v) continue;
+                    }
+                    out[i] = static_cast<O>(v);
+                }
             }
-            g.set_stored(i, v);
-        }
+        };
+        if (g.type == ScalarType::UInt8)
+            merge(g.as<uint8_t>());
+        else
+            merge(g.as<uint16_t>());
         if (options.progress) options.progress(double(f + 1) / files.size());
     }
     for (size_t f = 0; f < files.size(); ++f) {
