@@ -5,6 +5,9 @@
 //                                                     number is transparency, 0 = opaque)
 //   AAL           index name code                    (aal.nii.txt; the code is AAL's own)
 //   index name    value name                         (any atlas's plain list)
+//   3D Slicer CSV LabelValue,Name,Color_R,...,Type_CodingScheme,Type_CodeValue,Type_CodeMeaning
+//                                                    (Slicer 5's colour table with terminology;
+//                                                     the header line names the columns)
 // The first data line decides; every later line must have the same shape, else the error
 // names the file, the line and the shape expected. A FreeSurfer LUT is told from a Slicer
 // table by its header comment ("FreeSurfer", "#No. Label Name") or, failing that, by every
@@ -51,7 +54,87 @@ std::vector<std::string> words(const std::string& line) {
     return w;
 }
 
-enum class Kind { Unknown, ItkSnap, ColourTable, Aal, IndexName };
+enum class Kind { Unknown, ItkSnap, ColourTable, Aal, IndexName, Csv };
+
+// One CSV line: fields separated by commas; a field in double quotes may hold commas ("" is
+// a quote).
+std::vector<std::string> csv_fields(const std::string& line) {
+    std::vector<std::string> out(1);
+    bool quoted = false;
+    for (size_t i = 0; i < line.size(); ++i) {
+        char c = line[i];
+        if (quoted) {
+            if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') out.back() += '"', ++i;
+            else if (c == '"') quoted = false;
+            else out.back() += c;
+        } else if (c == '"') {
+            quoted = true;
+        } else if (c == ',') {
+            out.emplace_back();
+        } else {
+            out.back() += c;
+        }
+    }
+    for (auto& f : out) {
+        size_t a = f.find_first_not_of(" \t"), b = f.find_last_not_of(" \t");
+        f = a == std::string::npos ? "" : f.substr(a, b - a + 1);
+    }
+    return out;
+}
+
+struct CsvColumns {
+    int value = -1, name = -1, r = -1, g = -1, b = -1, a = -1, scheme = -1, code = -1, meaning = -1;
+    size_t count = 0;
+};
+
+CsvColumns csv_header(const std::string& path, int lineno, const std::vector<std::string>& h) {
+    CsvColumns c;
+    c.count = h.size();
+    for (size_t i = 0; i < h.size(); ++i) {
+        const std::string& x = h[i];
+        int k = static_cast<int>(i);
+        if (x == "LabelValue") c.value = k;
+        else if (x == "Name") c.name = k;
+        else if (x == "Color_R") c.r = k;
+        else if (x == "Color_G") c.g = k;
+        else if (x == "Color_B") c.b = k;
+        else if (x == "Color_A") c.a = k;
+        else if (x == "Type_CodingScheme") c.scheme = k;
+        else if (x == "Type_CodeValue") c.code = k;
+        else if (x == "Type_CodeMeaning") c.meaning = k;
+    }
+    if (c.value < 0 || c.name < 0)
+        fail_at(path, lineno, "a CSV colour table needs the columns LabelValue and Name");
+    return c;
+}
+
+LabelInfo parse_csv(const std::string& path, int lineno, const std::string& line, const CsvColumns& c) {
+    std::vector<std::string> f = csv_fields(line);
+    if (f.size() != c.count)
+        fail_at(path, lineno,
+                "expected " + std::to_string(c.count) + " comma-separated fields (as the header), found " +
+                    std::to_string(f.size()));
+    LabelInfo L;
+    if (!to_int(f[static_cast<size_t>(c.value)], &L.value) || L.value < 0)
+        fail_at(path, lineno, "bad LabelValue " + f[static_cast<size_t>(c.value)]);
+    L.name = f[static_cast<size_t>(c.name)];
+    const int cols[4] = {c.r, c.g, c.b, c.a};
+    double rgba[4] = {1, 1, 1, 1};
+    for (int i = 0; i < 4; ++i) {
+        if (cols[i] < 0 || f[static_cast<size_t>(cols[i])].empty()) continue;
+        int x;
+        if (!to_int(f[static_cast<size_t>(cols[i])], &x) || x < 0 || x > 255)
+            fail_at(path, lineno, "colour/alpha " + f[static_cast<size_t>(cols[i])] + " is not in 0..255");
+        rgba[i] = x / 255.0;
+    }
+    L.color = {rgba[0], rgba[1], rgba[2]};
+    L.opacity = rgba[3];
+    if (c.scheme >= 0 && c.code >= 0 && !f[static_cast<size_t>(c.code)].empty()) {
+        L.code = f[static_cast<size_t>(c.scheme)] + ":" + f[static_cast<size_t>(c.code)];
+        if (c.meaning >= 0) L.code_meaning = f[static_cast<size_t>(c.meaning)];
+    }
+    return L;
+}
 
 LabelInfo parse_itksnap(const std::string& path, int lineno, const std::string& line) {
     size_t q1 = line.find('"');
@@ -127,6 +210,7 @@ Parsed parse(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) fail(path + ": cannot open label description file");
     Kind kind = Kind::Unknown;
+    CsvColumns csv;
     bool freesurfer_header = false;
     Parsed p;
     std::set<int> seen;
@@ -151,6 +235,11 @@ Parsed parse(const std::string& path) {
             continue;
         }
         std::vector<std::string> w = words(line);
+        if (kind == Kind::Unknown && line.compare(first, 11, "LabelValue,") == 0) {
+            kind = Kind::Csv;
+            csv = csv_header(path, lineno, csv_fields(line));
+            continue;
+        }
         if (kind == Kind::Unknown) {
             if (line.find('"') != std::string::npos)
                 kind = Kind::ItkSnap;
@@ -171,6 +260,7 @@ Parsed parse(const std::string& path) {
         switch (kind) {
             case Kind::ItkSnap: L = parse_itksnap(path, lineno, line); break;
             case Kind::ColourTable: L = parse_colour_table(path, lineno, w); break;
+            case Kind::Csv: L = parse_csv(path, lineno, line, csv); break;
             default: L = parse_index_name(path, lineno, w, kind); break;
         }
         if (!seen.insert(L.value).second)
@@ -182,6 +272,7 @@ Parsed parse(const std::string& path) {
         case Kind::ItkSnap: p.format = "ITK-SNAP label description"; break;
         case Kind::Aal: p.format = "index name code (AAL)"; break;
         case Kind::IndexName: p.format = "index name"; break;
+        case Kind::Csv: p.format = "3D Slicer CSV colour table"; break;
         default: {
             bool all_zero = p.labels.size() > 1;
             for (const auto& L : p.labels) all_zero = all_zero && L.opacity == 0;

@@ -273,3 +273,36 @@ TEST(Terminology, SegNrrdCodesRoundTrip) {
     EXPECT_EQ(group_label(li.segments[0]).group, "bone");
     EXPECT_EQ(group_label(li.segments[1]).group, "other");
 }
+
+TEST(LabelFormats, SlicerCsvWithTerminology) {
+    std::string dir = mt::temp_dir("slicer_csv");
+    const std::string header =
+        "LabelValue,Name,Color_R,Color_G,Color_B,Color_A,Category_CodingScheme,Category_CodeValue,"
+        "Category_CodeMeaning,Type_CodingScheme,Type_CodeValue,Type_CodeMeaning,TypeModifier_CodingScheme,"
+        "TypeModifier_CodeValue,TypeModifier_CodeMeaning\n";
+    mt::write_text(dir + "/t.csv", header +
+                                       "1,seg_a,185,102,83,255,SCT,123037004,Anatomical Structure,SCT,64033007,Kidney,SCT,7771000,Left\n"
+                                       "2,\"thigh, front\",192,104,88,128,SCT,85756007,Tissue,SCT,71616004,Muscle,,,\n"
+                                       "3,plain,,,,,,,,,,,,,\n");
+    EXPECT_EQ(label_description_format(dir + "/t.csv"), "3D Slicer CSV colour table");
+    auto L = load_label_descriptions(dir + "/t.csv");
+    ASSERT_EQ(L.size(), 3u);
+    EXPECT_EQ(L[0].code, "SCT:64033007");
+    EXPECT_EQ(L[0].code_meaning, "Kidney");
+    EXPECT_DOUBLE_EQ(L[0].color[0], 185 / 255.0);
+    EXPECT_EQ(L[1].name, "thigh, front");
+    EXPECT_DOUBLE_EQ(L[1].opacity, 128 / 255.0);
+    EXPECT_EQ(L[2].code, "");
+    EXPECT_EQ(group_label(L[0]).group, "organs");  // by its code, SCT:64033007 Kidney
+    EXPECT_EQ(group_label(L[1]).group, "muscle");  // by its code
+    EXPECT_EQ(group_label(L[2]).group, "other");
+    mt::write_text(dir + "/bad.csv", header + "1,a,1,2,3,4\n");
+    EXPECT_NE(error_of([&] { load_label_descriptions(dir + "/bad.csv"); })
+                  .find("bad.csv:2: expected 15 comma-separated fields (as the header), found 6"),
+              std::string::npos)
+        << error_of([&] { load_label_descriptions(dir + "/bad.csv"); });
+    mt::write_text(dir + "/nohead.csv", "LabelValue,Colour\n1,2\n");
+    EXPECT_NE(error_of([&] { load_label_descriptions(dir + "/nohead.csv"); })
+                  .find("nohead.csv:1: a CSV colour table needs the columns LabelValue and Name"),
+              std::string::npos);
+}
