@@ -281,3 +281,28 @@ TEST(SceneCamera, InvisibleTissuesFrameTheAutomaticCamera) {
         EXPECT_LT(length(s->camera.focal_point - all.camera.focal_point), 1e-9);
     }
 }
+
+TEST(AutoTissues, AtlasOfAnotherLabelMapUsesTheGroups) {
+    // "atlas": one volume per label; a label map other than the phantom's put every label under
+    // "organs" (soft-tissue preset), bones included.
+    std::string dir = mt::temp_dir("atlas_groups");
+    save_image(synthetic_ct(), dir + "/ct.nii.gz");
+    std::vector<int> values;
+    for (const auto& b : kBlocks) values.push_back(b.value);
+    Grid labels = synthetic_labels(values);
+    labels.set_stored(labels.index(0, 0, 0), 129);  // a voxel of "skin" (value 129 below)
+    save_image(labels, dir + "/multi.nii.gz");
+    mt::write_text(dir + "/names.txt", "80 gluteus_maximus_left\n75 femur_left\n5 liver\n52 aorta\n"
+                                       "10 lung_upper_lobe_left\n129 skin\n");
+    Scene s = build_scene(parse_scene(scene_file(
+        dir, "{\"ct\": \"ct.nii.gz\", \"labels\": \"multi.nii.gz\", \"label_names\": \"names.txt\", \"atlas\": {}}")));
+    std::map<std::string, std::string> tf;
+    for (const auto& e : s.plan.entries) tf[e.name] = e.tf_source.substr(0, e.tf_source.find(' '));
+    EXPECT_EQ(tf["gluteus_maximus_left"], "preset:ct-muscle");
+    EXPECT_EQ(tf["femur_left"], "preset:ct-bone");
+    EXPECT_EQ(tf["liver"], "preset:ct-soft-tissue");
+    EXPECT_EQ(tf["aorta"], "preset:ct-soft-tissue");
+    EXPECT_EQ(tf["lung_upper_lobe_left"], "preset:ct-lung");
+    EXPECT_FALSE(tf.count("skin"));
+    EXPECT_EQ(s.plan.entries.size(), 5u);
+}

@@ -5,6 +5,7 @@
 #include <set>
 
 #include "plugin/base/error.h"
+#include "loaders/labels/labels.h"
 #include "transfer_functions/presets.h"
 
 namespace mvr {
@@ -41,10 +42,22 @@ std::vector<TissueDesc> atlas_tissues(const Grid& labels, const std::vector<Labe
         if (phantom && !group.count(static_cast<int>(l))) continue;  // skin and fat
         TissueDesc t;
         auto it = info.find(static_cast<int>(l));
+        // Other label maps: the group of data/label_groups.tsv (it used to be "organs" for
+        // every label); background, skin and fat are left out as for the phantom.
+        std::string g = phantom ? group[static_cast<int>(l)] : "organs";
+        if (!phantom) {
+            LabelInfo li;
+            if (it != info.end()) li = *it->second;
+            li.value = static_cast<int>(l);
+            g = group_label(li).group;
+            if (g == "skip") continue;
+        }
         t.name = it != info.end() && !it->second->name.empty() ? it->second->name : "label_" + std::to_string(l);
         t.labels = {static_cast<int>(l)};
-        std::string g = phantom ? group[static_cast<int>(l)] : "organs";
-        std::string preset_name = g == "bone" ? "ct-bone" : g == "muscle" ? "ct-muscle" : "ct-soft-tissue";
+        std::string preset_name = g == "bone"     ? "ct-bone"
+                                  : g == "muscle" ? "ct-muscle"
+                                  : g == "lungs"  ? "ct-lung"
+                                                  : "ct-soft-tissue";
         t.tf = preset(preset_name);
         // Keep the preset's opacity, paint it in the label's colour.
         if (it != info.end()) {
