@@ -244,6 +244,8 @@ int cmd_render(const Args& a) {
         fail(*out + ": exists and is not a .png; not overwriting it");
     const std::string* save = a.opt("--save-scene");
     if (save && !a.opt("--ct")) fail("--save-scene writes the config of a --ct render (a SCENE is its own config)");
+    if (save && a.flag("--reference"))
+        fail("--save-scene: a config cannot ask for --reference; render without it, or drop --save-scene");
     // Checked before the (long) render; written after it succeeded.
     if (save && fs::exists(*save) && !a.flag("--force"))
         fail(*save + ": exists; not overwriting it (use --force)");
