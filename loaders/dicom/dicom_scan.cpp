@@ -376,9 +376,26 @@ SeriesSummary summarize(const SeriesGroup& g) {
         if (u.empty() || x - u.back() > 1e-3) u.push_back(x);
     s.dims[2] = static_cast<int>(std::max<size_t>(u.size(), d.empty() ? g.frames : 1));
     if (u.size() > 1) {
-        // As the loader takes it for an evenly spaced stack (dicom_series.cpp): the span over
-        // the gaps, so the summary and the loaded geometry print one number.
-        s.spacing[2] = (u.back() - u.front()) / static_cast<double>(u.size() - 1);
+        // The spacing the loader takes (dicom_series.cpp, "geometry of what was decoded"), so
+        // the summary and the loaded geometry print one number: evenly spaced, the span over
+        // the gaps; uneven but fillable (missing slices), the smallest gap fitted to the span;
+        // else (the loader refuses or keeps a run) the median gap.
+        const size_t n = u.size();
+        const double range = u.back() - u.front(), even = range / static_cast<double>(n - 1);
+        auto tol_for = [](double x) { return std::max(0.01, 0.05 * x); };
+        double worst = 0;
+        for (size_t i = 0; i < n; ++i) worst = std::max(worst, std::fabs(u[i] - (u.front() + i * even)));
+        std::vector<double> gaps;
+        for (size_t i = 1; i < n; ++i) gaps.push_back(u[i] - u[i - 1]);
+        std::sort(gaps.begin(), gaps.end());
+        const double smallest = gaps.front();
+        const size_t resampled = static_cast<size_t>(std::llround(range / smallest)) + 1;
+        if (worst <= tol_for(even))
+            s.spacing[2] = even;
+        else if (gaps.back() <= 3 * smallest + tol_for(smallest) && resampled <= 2 * n + 16)
+            s.spacing[2] = range / static_cast<double>(resampled - 1);
+        else
+            s.spacing[2] = gaps[gaps.size() / 2];
     } else {
         // One slice: what the loader takes too.
         s.spacing[2] = f0.spacing_between > 0 ? f0.spacing_between

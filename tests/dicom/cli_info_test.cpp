@@ -76,6 +76,20 @@ TEST(DicomCli, InfoSummaryAndGeometryGiveOneSliceSpacing) {
     auto summary = spacing_after(out, "; spacing ");
     auto geometry = spacing_after(out, "\nspacing: ");
     for (int a = 0; a < 3; ++a) EXPECT_NEAR(summary[a], geometry[a], 5e-6 * geometry[a]) << a << "\n" << out;
+    // A missing slice (the loader fills it): the summary gave the median gap or the span over
+    // the gaps; both now give the loader's spacing.
+    for (int missing : {1, 2}) {
+        std::string d2 = mt::temp_dir("dicom_info_missing");
+        std::vector<std::string> files = dicom::write_series(ramp_grid(8, 6, 9), d2, {});
+        fs::remove(files[3]);
+        if (missing == 2) fs::remove(files[6]);
+        out = run_mvr("info " + d2, &code);
+        ASSERT_EQ(code, 0) << out;
+        summary = spacing_after(out, "; spacing ");
+        geometry = spacing_after(out, "\nspacing: ");
+        EXPECT_NEAR(summary[2], geometry[2], 1e-9) << out;
+        EXPECT_NEAR(geometry[2], 2.0, 1e-9) << out;
+    }
     // A single slice: the spacing the loader takes, never 0.
     if (!have_pydicom("CT_small.dcm")) return;
     out = run_mvr("info " + pydicom("CT_small.dcm"), &code);
