@@ -41,9 +41,10 @@ double max_diff(const Image& a, const Image& b) {
     return m;
 }
 
+// The fraction of pixels that are not the black background (a PNG read back is opaque).
 double coverage(const Image& im) {
     size_t n = 0;
-    for (size_t i = 3; i < im.rgba.size(); i += 4) n += im.rgba[i] > 0.05;
+    for (size_t i = 0; i < im.rgba.size(); i += 4) n += im.rgba[i] + im.rgba[i + 1] + im.rgba[i + 2] > 0.05;
     return double(n) / (im.width * im.height);
 }
 
@@ -185,4 +186,28 @@ TEST(OneCommand, PhantomMasksAsTotalSegmentatorFolder) {
                 "/x.png --size 64x64");
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_GT(coverage(read_png(dir + "/x.png")), 0.2);
+}
+
+TEST(OneCommand, RealKmeansHeadWithoutNames) {
+    // ITK's T1 head and its k-means classes (Debian insighttoolkit5-examples): no names, so
+    // every class is "other", and class 1 (the air, in all corners) is background.
+    std::string ct = tu::itk_data("KmeansTest_T1UCharRaw.nii.gz");
+    std::string lab = tu::itk_data("KmeansTest_T1KmeansPrelimSegmentation.nii.gz");
+    if (!tu::require_file(ct, "insighttoolkit5-examples") || !tu::require_file(lab, "insighttoolkit5-examples"))
+        return;
+    Result r = mvr_run("plan --ct " + ct + " --labels " + lab);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("1 -> skip: no name, and it fills all eight corners of the grid"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("kept (1 of 1 volumes)"), std::string::npos) << r.out;
+    std::string dir = tu::temp_dir("kmeans_one");
+    r = mvr_run("render --ct " + ct + " --labels " + lab + " -o " + dir + "/k.png --size 96x96 --view left");
+    ASSERT_EQ(r.code, 0) << r.err;
+    Image im = read_png(dir + "/k.png");
+    // The head, not a box around it: the image corners stay empty.
+    for (int y : {0, 95})
+        for (int x : {0, 95}) {
+            const float* p = &im.rgba[(static_cast<size_t>(y) * 96 + x) * 4];
+            EXPECT_LT(p[0] + p[1] + p[2], 0.01) << x << "," << y;
+        }
+    EXPECT_GT(coverage(im), 0.2);
 }

@@ -256,3 +256,15 @@ TEST(DicomSeg, TerminologyCodesRoundTripAndGroup) {
     EXPECT_EQ(li.segments[1].code_meaning, "urinary_bladder");
     EXPECT_EQ(group_label(li.segments[1]).group, "organs");
 }
+
+TEST(DicomSeg, RealSegTerminologyGroupsTheLiver) {
+    // pydicom's liver_1frame.dcm (a real SEG): its property type is SRT T-62000 "Liver", a
+    // code the table does not list; the meaning groups it.
+    if (!have_pydicom("liver_1frame.dcm")) return;
+    LoadedImage li = load_image(pydicom("liver_1frame.dcm"));
+    ASSERT_EQ(li.segments.size(), 1u);
+    EXPECT_EQ(li.segments[0].code, "SRT:T-62000");
+    EXPECT_EQ(li.segments[0].code_meaning, "Liver");
+    LabelAssignment a = group_label(li.segments[0]);
+    EXPECT_EQ(a.group, "organs");
+}
