@@ -171,6 +171,8 @@ TEST(LabelGroups, CodesNamesWordsAndFallback) {
     EXPECT_EQ(group_of("vertebrae"), "bone");           // a prefix word
     EXPECT_EQ(group_of("Left-Cerebral-White-Matter"), "organs");
     EXPECT_EQ(group_of("skin"), "skip");
+    EXPECT_EQ(group_of("Rectus femoris"), "muscle");  // not AAL's gyrus rectus
+    EXPECT_EQ(group_of("Myocardium"), "organs");       // the heart, not a skeletal muscle
     EXPECT_EQ(group_of("mystery_blob"), "other");
     EXPECT_EQ(group_of(""), "other");
     LabelInfo L;
