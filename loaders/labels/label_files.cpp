@@ -8,6 +8,8 @@
 //   3D Slicer CSV LabelValue,Name,Color_R,...,Type_CodingScheme,Type_CodeValue,Type_CodeMeaning
 //                                                    (Slicer 5's colour table with terminology;
 //                                                     the header line names the columns)
+//   MRIcron/ImageJ .lut: 768 bytes, 256 reds then 256 greens then 256 blues (binary; colours
+//                  for values 0..255, no names)
 // The first data line decides; every later line must have the same shape, else the error
 // names the file, the line and the shape expected. A FreeSurfer LUT is told from a Slicer
 // table by its header comment ("FreeSurfer", "#No. Label Name") or, failing that, by every
@@ -16,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <set>
 #include <sstream>
 
@@ -206,9 +209,33 @@ struct Parsed {
     std::string format;
 };
 
+// A 768-byte file that is not text: a binary colour LUT.
+bool read_binary_lut(const std::string& path, Parsed* p) {
+    std::ifstream in(path, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (bytes.size() != 768) return false;
+    bool text = true;
+    for (unsigned char c : bytes) text = text && (c >= 0x20 || c == '\t' || c == '\n' || c == '\r');
+    if (text) return false;
+    for (int v = 0; v < 256; ++v) {
+        LabelInfo L;
+        L.value = v;
+        L.color = {static_cast<unsigned char>(bytes[static_cast<size_t>(v)]) / 255.0,
+                   static_cast<unsigned char>(bytes[static_cast<size_t>(256 + v)]) / 255.0,
+                   static_cast<unsigned char>(bytes[static_cast<size_t>(512 + v)]) / 255.0};
+        p->labels.push_back(L);
+    }
+    p->format = "MRIcron/ImageJ binary LUT (colours, no names)";
+    return true;
+}
+
 Parsed parse(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) fail(path + ": cannot open label description file");
+    {
+        Parsed lut;
+        if (read_binary_lut(path, &lut)) return lut;
+    }
     Kind kind = Kind::Unknown;
     CsvColumns csv;
     bool freesurfer_header = false;

@@ -308,3 +308,28 @@ TEST(LabelFormats, SlicerCsvWithTerminology) {
                   .find("nohead.csv:1: a CSV colour table needs the columns LabelValue and Name"),
               std::string::npos);
 }
+
+TEST(LabelFormats, BinaryLut) {
+    // MRIcron / ImageJ .lut: 256 reds, 256 greens, 256 blues; colours without names.
+    std::string path = mt::temp_dir("lut") + "/aal.lut";
+    std::string bytes(768, '\0');
+    for (int v = 0; v < 256; ++v) {
+        bytes[static_cast<size_t>(v)] = static_cast<char>(v);
+        bytes[static_cast<size_t>(256 + v)] = static_cast<char>(255 - v);
+        bytes[static_cast<size_t>(512 + v)] = static_cast<char>(v / 2);
+    }
+    mt::write_text(path, bytes);
+    EXPECT_EQ(label_description_format(path), "MRIcron/ImageJ binary LUT (colours, no names)");
+    auto L = load_label_descriptions(path);
+    ASSERT_EQ(L.size(), 256u);
+    EXPECT_EQ(L[200].value, 200);
+    EXPECT_DOUBLE_EQ(L[200].color[0], 200 / 255.0);
+    EXPECT_DOUBLE_EQ(L[200].color[1], 55 / 255.0);
+    EXPECT_DOUBLE_EQ(L[200].color[2], 100 / 255.0);
+    EXPECT_EQ(L[200].name, "");
+    // 768 bytes of text are still read as text (and fail as such here).
+    std::string text(767, 'a');
+    mt::write_text(path, text + "\n");
+    EXPECT_NE(error_of([&] { load_label_descriptions(path); }).find("not a label description line"),
+              std::string::npos);
+}
