@@ -22,8 +22,7 @@ Pose mvr_pose(const std::string& view, double az, double el, double roll) {
     c.azimuth = az;
     c.elevation = el;
     c.roll = roll;
-    RenderVolume v;  // no volumes: the unit box about the origin
-    Camera cam = scene_camera(c, {}, 1.0);
+    Camera cam = scene_camera(c, {}, 1.0);  // no volumes: the unit box about the origin
     return {normalize(cam.focal_point - cam.position), normalize(cam.view_up)};
 }
 
