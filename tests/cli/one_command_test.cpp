@@ -122,9 +122,11 @@ TEST(OneCommand, HelpOnEverySubcommand) {
         EXPECT_EQ(r.code, 0) << c << ": " << r.err;
         EXPECT_NE(r.out.find(std::string("  mvr ") + c + " "), std::string::npos) << c << ": " << r.out;
         // Only its own lines.
-        for (const char* other : {"render", "plan", "info", "phantom", "bench", "check"})
-            if (std::string(other) != c)
+        for (const char* other : {"render", "plan", "info", "phantom", "bench", "check"}) {
+            if (std::string(other) != c) {
                 EXPECT_EQ(r.out.find(std::string("  mvr ") + other + " "), std::string::npos) << c << " shows " << other;
+            }
+        }
     }
     Result r = mvr_run("bench -h");
     EXPECT_EQ(r.code, 0);

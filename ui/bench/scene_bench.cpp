@@ -111,9 +111,17 @@ struct VtkMultiBackend : RigBackend {
             const RenderVolume& v = s.plan.volumes[i];
             if (!v.mask) continue;
             auto img = vtkconv::grid_to_vtk(*v.grid, v.crop);  // a copy of the crop box
-            // In value units (grid_to_vtk applies a non-trivial rescale into float).
-            const double low = lowest_stored(v.grid->type) * v.grid->rescale_slope + v.grid->rescale_intercept;
+            // Just below the data and the TF (in value units: grid_to_vtk applies a non-trivial
+            // rescale into float), not at the type's lowest value: VTK sizes its opacity
+            // table by the scalar range and samples a range of 2^16 too coarsely.
             vtkDataArray* a = img->GetPointData()->GetScalars();
+            double range[2];
+            a->GetRange(range);
+            double tlo = 0, thi = 0;
+            v.tf.range(&tlo, &thi);
+            const double span = std::max(range[1], thi) - std::min(range[0], tlo);
+            const double type_low = lowest_stored(v.grid->type) * v.grid->rescale_slope + v.grid->rescale_intercept;
+            const double low = std::max(type_low, std::min(range[0], tlo) - std::max(1.0, 0.01 * span));
             for (vtkIdType q = 0; q < a->GetNumberOfTuples(); ++q)
                 if ((*v.mask)[static_cast<size_t>(q)] < 128) a->SetTuple1(q, low);
             mapper->SetInputDataObject(static_cast<int>(i), img);
