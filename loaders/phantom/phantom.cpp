@@ -746,7 +746,7 @@ double trabecular(const Vec3& p, double d, double half, double mean, double spre
     return mean + spread * (value_noise(p, 3.0, salt) - 0.5);
 }
 
-std::vector<Shape> build_scene(std::shared_ptr<const Anatomy> an) {
+std::vector<Shape> build_shapes(std::shared_ptr<const Anatomy> an) {
     std::vector<Shape> shapes;
     auto add = [&](Box box, LayerFn fn) { shapes.push_back({box, std::move(fn)}); };
 
@@ -1036,7 +1036,7 @@ Phantom generate(const PhantomOptions& options, bool exhaustive, int threads) {
     ph.labels_info = label_table();
 
     auto anatomy = std::make_shared<const Anatomy>();
-    const std::vector<Shape> shapes = build_scene(anatomy);
+    const std::vector<Shape> shapes = build_shapes(anatomy);
     int16_t* ct = ph.ct.as<int16_t>();
     uint8_t* lab = ph.labels.as<uint8_t>();
     const double margin = sp;  // a shape reaches f > 0 up to half a voxel outside itself
