@@ -5,7 +5,8 @@ set(MVR_ITK_DATA "/usr/share/doc/insighttoolkit5-examples/examples/Data")
 set(MVR_NIBABEL_DATA "/usr/lib/python3/dist-packages/nibabel/tests/data")
 
 add_library(mvr_testing INTERFACE)
-foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom mvr_scene mvr_vtk mvr_bench)
+foreach(lib mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom mvr_scene mvr_vtk mvr_bench
+            mvr_viewer_model)
   if(TARGET ${lib})
     target_link_libraries(mvr_testing INTERFACE ${lib})
   endif()
@@ -13,6 +14,9 @@ endforeach()
 
 # One test executable per area: tests/<area>/*_test.cpp.
 set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl stability)
+if(TARGET mvr_viewer_model)
+  list(APPEND MVR_TEST_AREAS viewer)
+endif()
 foreach(area ${MVR_TEST_AREAS})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
   if(NOT srcs)
@@ -31,4 +35,7 @@ endforeach()
 
 if(TARGET test_cli AND TARGET mvr)
   add_dependencies(test_cli mvr)
+endif()
+if(TARGET test_viewer AND TARGET mvr)
+  add_dependencies(test_viewer mvr)
 endif()

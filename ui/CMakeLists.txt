@@ -1,3 +1,6 @@
 add_subdirectory(scene)
 add_subdirectory(bench)
+if(MVR_BUILD_VIEWER)
+  add_subdirectory(viewer)
+endif()
 add_subdirectory(cli)

@@ -3,6 +3,7 @@
 //   mvr plan [SCENE]                                     what is kept, left out, and memory
 //   mvr info FILE|phantom                                geometry, range, labels of an image
 //   mvr phantom -o PATH [--size N]                       write the phantom in any format
+//   mvr view [SCENE]                                     the viewer window (ui/viewer/)
 // Errors go to stderr with a non-zero exit code.
 #include <algorithm>
 #include <cmath>
@@ -23,6 +24,9 @@
 #include "ui/cli/render_gl.h"
 #include "ui/scene/png.h"
 #include "ui/scene/scene.h"
+#ifdef MVR_HAVE_VIEWER
+#include "ui/viewer/viewer.h"
+#endif
 
 namespace fs = std::filesystem;
 using namespace mvr;
@@ -30,6 +34,13 @@ using namespace mvr;
 namespace mvr {
 int cmd_bench(int argc, char** argv);  // bench_cmd.cpp
 int cmd_check(int argc, char** argv);  // check_cmd.cpp
+#ifndef MVR_HAVE_VIEWER
+// Built with -DMVR_BUILD_VIEWER=OFF.
+int cmd_view(int, char**) {
+    std::fprintf(stderr, "mvr view: this mvr was built without the viewer (MVR_BUILD_VIEWER=OFF)\n");
+    return 2;
+}
+#endif
 }
 
 namespace {
@@ -48,6 +59,8 @@ const char* kUsage =
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
     "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
     "                  the stability suite (stiff and extreme cases) and the convergence orders\n"
+    "  mvr view [SCENE] [--size WxH] [--backend cpu|gl|auto] [--replay FILE] [--screenshot PATH]\n"
+    "                  the viewer: one window, panels, TF editor (mvr view --help, docs/viewer.md)\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
@@ -381,6 +394,7 @@ int main(int argc, char** argv) {
     try {
         if (argc >= 2 && std::string(argv[1]) == "bench") return cmd_bench(argc, argv);
         if (argc >= 2 && std::string(argv[1]) == "check") return cmd_check(argc, argv);
+        if (argc >= 2 && std::string(argv[1]) == "view") return cmd_view(argc, argv);
         Args a = parse_args(argc, argv);
         if (a.command.empty() || a.command == "help" || a.command == "--help" ||
             a.command == "-h" || a.flag("--help") || a.flag("-h")) {

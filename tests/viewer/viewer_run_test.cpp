@@ -1,0 +1,161 @@
+// `mvr view` run as a user runs it, under the X display the test suite runs in (xvfb-run):
+// scripted sessions (--replay), screenshots compared in pixels with `mvr render` and with each
+// other. VTK only logs shader errors, so every check looks at the picture.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "plugin/core/image.h"
+#include "tests/test_util.h"
+#include "ui/scene/png.h"
+
+namespace tu = mvr::testing;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+    int code = -1;
+    std::string out, err;
+};
+
+Result run(const std::string& args, const std::string& env = "") {
+    std::string dir = tu::temp_dir("viewer_run");
+    std::string cmd = env + " " + std::string(MVR_BINARY_DIR) + "/mvr " + args + " >" + dir +
+                      "/out 2>" + dir + "/err";
+    int st = std::system(cmd.c_str());
+    Result r;
+    r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    r.out = tu::read_text(dir + "/out");
+    r.err = tu::read_text(dir + "/err");
+    return r;
+}
+
+bool have_display() { return std::getenv("DISPLAY") != nullptr; }
+
+// A viewer session without panels: the window shows the volumes only.
+constexpr const char* kSize = "160x160";
+
+mvr::Image view(const std::string& dir, const std::string& name, const std::string& replay_text,
+                Result* res = nullptr, const std::string& extra = "") {
+    std::string shot = dir + "/" + name + ".png";
+    std::string args = "view --size " + std::string(kSize) + " --no-ui --frames 3 --screenshot " + shot;
+    if (!replay_text.empty()) {
+        tu::write_text(dir + "/" + name + ".replay", replay_text);
+        args += " --replay " + dir + "/" + name + ".replay";
+    }
+    Result r = run(args + " " + extra);
+    if (res) *res = r;
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(shot)) << r.err;
+    if (!fs::exists(shot)) return mvr::Image();
+    return mvr::read_png(shot);
+}
+
+double mean_rgb(const mvr::Image& im) {
+    double s = 0;
+    for (size_t i = 0; i < im.rgba.size(); i += 4) s += im.rgba[i] + im.rgba[i + 1] + im.rgba[i + 2];
+    return s / (3.0 * im.width * im.height);
+}
+
+}  // namespace
+
+#define REQUIRE_DISPLAY() \
+    ASSERT_TRUE(have_display()) << "the viewer tests need an X display: run ctest under xvfb-run"
+
+TEST(ViewerRun, NoDisplayIsOneClearMessage) {
+    Result r = run("view", "env -u DISPLAY");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find("cannot open a window"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("DISPLAY"), std::string::npos) << r.err;
+}
+
+TEST(ViewerRun, ScreenshotMatchesMvrRender) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_match");
+    mvr::Image v = view(dir, "view", "");
+    Result r = run("render --size " + std::string(kSize) + " -o " + dir + "/render.png");
+    ASSERT_EQ(r.code, 0) << r.err;
+    mvr::Image ref = mvr::read_png(dir + "/render.png");
+    ASSERT_EQ(v.width, ref.width);
+    ASSERT_EQ(v.height, ref.height);
+    // Not blank: the phantom covers a good part of the view.
+    EXPECT_GT(mean_rgb(v), 0.08);
+    // The same CPU kernel and camera: the window's 8-bit pixels differ from the PNG's by the
+    // rounding of the blend into the framebuffer (measured at 160x160: max 1/255, RMSE 2.1e-5).
+    mvr::ImageError e = mvr::image_error(v, ref);
+    std::printf("mvr view against mvr render (%s): %s\n", kSize, e.str().c_str());
+    EXPECT_LT(e.rmse, 1e-3) << e.str();
+    EXPECT_LE(e.max_abs, 2.0 / 255 + 1e-6) << e.str();
+}
+
+TEST(ViewerRun, ToggledTissueAndEditedTfChangeThePicture) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_toggle");
+    mvr::Image base = view(dir, "base", "");
+    // F2 toggles the second tissue (bone) as the "toggle" command does.
+    mvr::Image key = view(dir, "key", "1 key f2\n");
+    mvr::Image cmd = view(dir, "cmd", "1 do toggle bone\n");
+    mvr::Image back = view(dir, "back", "1 key f2\n3 key f2\n");
+    mvr::Image tf = view(dir, "tf", "1 do tf-wl muscle 300 1\n");
+    EXPECT_GT(mvr::image_error(key, base).rmse, 0.02);
+    EXPECT_LT(mvr::image_error(key, cmd).rmse, 1e-6);
+    EXPECT_LT(mvr::image_error(back, base).rmse, 1e-6);
+    EXPECT_GT(mvr::image_error(tf, base).rmse, 0.02);
+    // Undo brings the edited function back.
+    mvr::Image undo = view(dir, "undo", "1 do tf-wl muscle 300 1\n3 do tf-undo muscle\n");
+    EXPECT_LT(mvr::image_error(undo, base).rmse, 1e-6);
+}
+
+TEST(ViewerRun, DragRotatesAndResetComesBack) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_drag");
+    mvr::Image base = view(dir, "base", "");
+    const std::string drag =
+        "1 mouse 80 80 0\n2 mouse 80 80 1\n3 mouse 95 80 1\n4 mouse 110 82 1\n5 mouse 120 85 1\n"
+        "6 mouse 120 85 0\n";
+    mvr::Image rotated = view(dir, "rot", drag);
+    EXPECT_GT(mvr::image_error(rotated, base).rmse, 0.02);
+    mvr::Image reset = view(dir, "reset", drag + "8 key r\n");
+    EXPECT_LT(mvr::image_error(reset, base).rmse, 1e-6);
+    // The posterior view (key 2) is the anterior one seen from behind: different.
+    mvr::Image post = view(dir, "post", "1 key 2\n");
+    EXPECT_GT(mvr::image_error(post, base).rmse, 0.02);
+}
+
+TEST(ViewerRun, BadSceneAndTfShowFileLineAndKeepTheView) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_bad");
+    tu::write_text(dir + "/bad_scene.json", "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"camera\": {\"view\": \"sideways\"}\n}\n");
+    tu::write_text(dir + "/bad_tf.json", "{\n  \"opacity\": [[0, 0],\n    [100, 2]]\n}\n");
+    mvr::Image base = view(dir, "base", "");
+    Result r;
+    mvr::Image after = view(dir, "after",
+                            "1 do open " + dir + "/bad_scene.json\n2 do tf-load muscle " + dir +
+                                "/bad_tf.json\n",
+                            &r);
+    EXPECT_NE(r.err.find("bad_scene.json:3"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("bad_tf.json:3"), std::string::npos) << r.err;
+    // Still the scene it had, unchanged.
+    EXPECT_LT(mvr::image_error(after, base).rmse, 1e-6);
+}
+
+TEST(ViewerRun, RefusesToOverwriteAScreenshot) {
+    std::string dir = tu::temp_dir("viewer_overwrite");
+    tu::write_text(dir + "/mine.png", "not yours");
+    Result r = run("view --frames 1 --screenshot " + dir + "/mine.png");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find("exists"), std::string::npos) << r.err;
+    EXPECT_EQ(tu::read_text(dir + "/mine.png"), "not yours");
+}
+
+TEST(ViewerRun, BadReplayNamesFileAndLine) {
+    std::string dir = tu::temp_dir("viewer_replay");
+    tu::write_text(dir + "/r.replay", "# ok\n1 mouse 10 10 0\n2 jump 3\n");
+    Result r = run("view --frames 1 --replay " + dir + "/r.replay");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find("r.replay:3"), std::string::npos) << r.err;
+}
