@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -158,4 +159,59 @@ TEST(ViewerRun, BadReplayNamesFileAndLine) {
     Result r = run("view --frames 1 --replay " + dir + "/r.replay");
     EXPECT_NE(r.code, 0);
     EXPECT_NE(r.err.find("r.replay:3"), std::string::npos) << r.err;
+}
+
+namespace {
+
+// A part of the default 1100x760 window that neither panel covers, even the main panel
+// dragged 60 px to the right (a drag on a panel moves it: ImGui has the input).
+double region_rmse(const mvr::Image& a, const mvr::Image& b) {
+    double s = 0;
+    size_t n = 0;
+    for (int y = 20; y < 420; ++y)
+        for (int x = 420; x < 610; ++x)
+            for (int c = 0; c < 3; ++c, ++n) {
+                double d = a.pixel(x, y)[c] - b.pixel(x, y)[c];
+                s += d * d;
+            }
+    return std::sqrt(s / n);
+}
+
+mvr::Image view_ui(const std::string& dir, const std::string& name, const std::string& replay_text) {
+    std::string shot = dir + "/" + name + ".png";
+    tu::write_text(dir + "/" + name + ".replay", replay_text);
+    Result r = run("view --frames 3 --screenshot " + shot + " --replay " + dir + "/" + name + ".replay");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(shot)) << r.err;
+    if (!fs::exists(shot)) return mvr::Image();
+    return mvr::read_png(shot);
+}
+
+}  // namespace
+
+TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_capture");
+    // The pointer parked outside the window's panels, so no tooltip differs.
+    mvr::Image base = view_ui(dir, "base", "0 mouse 1090 20 0\n");
+    auto drag = [](int x0, int y0) {
+        std::string s;
+        s += "0 mouse " + std::to_string(x0) + " " + std::to_string(y0) + " 0\n";
+        s += "1 mouse " + std::to_string(x0) + " " + std::to_string(y0) + " 1\n";
+        for (int k = 1; k <= 4; ++k)
+            s += std::to_string(1 + k) + " mouse " + std::to_string(x0 + 15 * k) + " " + std::to_string(y0) + " 1\n";
+        s += "6 mouse " + std::to_string(x0 + 60) + " " + std::to_string(y0) + " 0\n";
+        s += "7 mouse 1090 20 0\n";
+        return s;
+    };
+    // Over the main panel's empty lower part: ImGui takes it, the camera stays.
+    mvr::Image over_panel = view_ui(dir, "panel", drag(60, 730));
+    EXPECT_LT(region_rmse(over_panel, base), 1e-6);
+    // Over the volumes: the camera turns.
+    mvr::Image over_view = view_ui(dir, "view", drag(420, 200));
+    EXPECT_GT(region_rmse(over_view, base), 0.02);
+    // A click into the TF editor's canvas adds an opacity point to the selected tissue
+    // (muscle): the volumes change, the camera does not turn.
+    mvr::Image tf = view_ui(dir, "tf", "0 mouse 700 490 0\n1 mouse 700 490 1\n2 mouse 700 490 0\n3 mouse 1090 20 0\n");
+    EXPECT_GT(region_rmse(tf, base), 0.01);
 }
