@@ -23,6 +23,8 @@
 #include <vtkSmartPointer.h>
 
 #include <algorithm>
+#include <array>
+#include <numeric>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -71,7 +73,7 @@ struct Options {
     std::string replay, record, screenshot, bench_out;
     int frames = -1;  // exit after this many frames (and a full-quality one)
     bool force = false, no_ui = false, bench = false;
-    int coarse = 2;  // image size divisor while dragging (1: off)
+    int coarse = 0;  // image size divisor while dragging (1: none; 0: auto, from the frame time)
 };
 
 int to_int(const std::string& s, const std::string& what) {
@@ -113,7 +115,7 @@ Options parse_options(int argc, char** argv) {
             if (o.frames < 1) fail("--frames must be at least 1");
         } else if (a == "--coarse") {
             o.coarse = to_int(value(), "--coarse");
-            if (o.coarse < 1 || o.coarse > 8) fail("--coarse must be 1..8");
+            if (o.coarse < 0 || o.coarse > 8) fail("--coarse must be 0 (auto) .. 8");
         } else if (a == "--force") {
             o.force = true;
         } else if (a == "--no-ui") {
@@ -222,6 +224,7 @@ private:
     void orientation_marker();
     void sync_and_render();
     void take_screenshot(const std::string& path);
+    Image read_back();  // the window's back buffer as drawn this frame
     // ---- camera ----
     void set_view(const std::string& view);
     void reset_camera();
@@ -286,9 +289,15 @@ private:
     bool rendered_once_ = false;
     bool coarse_enabled_ = true;
     float coarse_step_ = 2.0f;  // sample distance factor while dragging
+    int coarse_factor_ = 2;     // the image divisor of the current coarse frames
+    // Auto: the divisor that brings a coarse frame's render under this, from the last full one.
+    static constexpr double kCoarseBudgetMs = 25.0;
     double last_ms_ = 0, last_full_ms_ = 0, last_coarse_ms_ = 0;
     int frame_ = 0;
     std::string pending_screenshot_;
+    bool grab_ = false;  // read the frame back into grabbed_ before the swap (bench)
+    Image grabbed_;
+    double grab_ms_ = 0;  // the read-back's time, left out of the bench's frame times
     std::string error_estimate_;
 };
 
@@ -733,11 +742,14 @@ void Viewer::panels() {
             ImGui::SetTooltip("0: as loaded; > 0 tissues move apart; -1: centres together (overlap)");
         ImGui::Checkbox("coarse while dragging", &coarse_enabled_);
         ImGui::SetNextItemWidth(120);
-        ImGui::SliderInt("image /", &opt_.coarse, 1, 4);
+        ImGui::SliderInt("image /", &opt_.coarse, 0, 4, opt_.coarse == 0 ? "auto" : "%d");
         ImGui::SameLine();
         ImGui::SetNextItemWidth(80);
         ImGui::SliderFloat("step x", &coarse_step_, 1.0f, 4.0f, "%.1f");
-        ImGui::Text("frame: %.0f ms (%s)", last_ms_, last_coarse_ ? "coarse" : "full quality");
+        if (last_coarse_)
+            ImGui::Text("frame: %.0f ms (coarse: image /%d, step x%.1f)", last_ms_, coarse_factor_, coarse_step_);
+        else
+            ImGui::Text("frame: %.0f ms (full quality)", last_ms_);
         ImGui::TextDisabled("last full %.0f ms, last coarse %.0f ms", last_full_ms_, last_coarse_ms_);
         if (ImGui::Button("Estimate error")) estimate_error();
         if (!error_estimate_.empty()) {
@@ -1039,14 +1051,22 @@ void Viewer::sync_and_render() {
     vtkCamera* cam = ren_->GetActiveCamera();
     const bool changed = sig != last_sig_ || cam->GetMTime() != last_cam_mtime_ || w != last_w_ ||
                          h != last_h_ || !rendered_once_;
-    const bool coarse = coarse_enabled_ && interacting && (opt_.coarse > 1 || coarse_step_ > 1.0f);
+    if (!last_coarse_) {
+        // Chosen when a drag starts: coarse frames cost about full / (factor^2 * step).
+        coarse_factor_ = opt_.coarse;
+        if (coarse_factor_ == 0) {
+            double r = last_full_ms_ / (kCoarseBudgetMs * std::max(1.0f, coarse_step_));
+            coarse_factor_ = std::clamp(static_cast<int>(std::ceil(std::sqrt(std::max(r, 1.0)))), 1, 4);
+        }
+    }
+    const bool coarse = coarse_enabled_ && interacting && (coarse_factor_ > 1 || coarse_step_ > 1.0f);
     if (changed || (last_coarse_ && !coarse)) {
         if (sig != last_sig_) {
             for (size_t i = 0; i < model_.size(); ++i)
                 vtk_.update(i, model_.volume(i), model_.tissues[i].visible);
         }
         RenderSettings st = model_.settings;
-        int f = coarse ? opt_.coarse : 1;
+        int f = coarse ? coarse_factor_ : 1;
         if (coarse) st.sample_distance *= coarse_step_;
         vtk_.settings(st, model_.backend);
         vtk_w_ = std::max(1, w / f), vtk_h_ = std::max(1, h / f);
@@ -1074,7 +1094,7 @@ void Viewer::sync_and_render() {
     rw_->GetState()->vtkglBindFramebuffer(GL_FRAMEBUFFER, 0);
 }
 
-void Viewer::take_screenshot(const std::string& path) {
+Image Viewer::read_back() {
     int w = 1, h = 1;
     glfwGetFramebufferSize(win_, &w, &h);
     std::vector<unsigned char> px(static_cast<size_t>(w) * h * 4);
@@ -1090,11 +1110,16 @@ void Viewer::take_screenshot(const std::string& path) {
             for (int c = 0; c < 3; ++c) d[c] = s[c] / 255.0f;
             d[3] = 1.0f;
         }
+    return im;
+}
+
+void Viewer::take_screenshot(const std::string& path) {
+    Image im = read_back();
     const float bg[3] = {0, 0, 0};
     try {
         write_png(im, bg, path);
         note("wrote " + path);
-        std::printf("screenshot %s (%dx%d)\n", path.c_str(), w, h);
+        std::printf("screenshot %s (%dx%d)\n", path.c_str(), im.width, im.height);
     } catch (const std::exception& e) {
         error(e.what());
     }
@@ -1162,13 +1187,117 @@ void Viewer::frame() {
         take_screenshot(pending_screenshot_);
         pending_screenshot_.clear();
     }
+    if (grab_) {
+        auto g0 = std::chrono::steady_clock::now();
+        grabbed_ = read_back();
+        grab_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - g0).count();
+    }
     glfwSwapBuffers(win_);
     ++frame_;
 }
 
+namespace {
+
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    double r = p / 100.0 * (v.size() - 1);
+    size_t i = static_cast<size_t>(r);
+    double f = r - i;
+    return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+}  // namespace
+
+// A recorded drag on the scene: 40 frames of a left-button drag (4 px a frame, the camera
+// turning 1.6 degrees a frame), then the release. Reports the frame times during the drag,
+// the time from the release to the full-quality frame, and each coarse frame's error against
+// the full-quality frame of the same camera (the window's 8-bit pixels, linear RGB).
 int Viewer::run_bench() {
-    std::fprintf(stderr, "mvr view: --bench is not built yet\n");
-    return 2;
+    using clock = std::chrono::steady_clock;
+    auto ms = [](clock::time_point a, clock::time_point b) {
+        return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    int w = 1, h = 1;
+    glfwGetFramebufferSize(win_, &w, &h);
+    for (int i = 0; i < 3; ++i) frame();  // warm-up: tables, first full frame
+    const double full_before = last_full_ms_;
+    const int steps = 40;
+    const int x0 = w / 2 - 2 * steps, y0 = h / 2;
+    replay_mouse_ = true;
+    replay_x_ = x0, replay_y_ = y0, replay_buttons_ = 0;
+    frame();
+    replay_buttons_ = 1;
+    frame();
+    std::vector<double> render_ms, frame_ms;
+    std::vector<std::array<double, 9>> cams;
+    std::vector<Image> coarse;
+    int coarse_frames = 0;
+    grab_ = true;
+    for (int k = 1; k <= steps; ++k) {
+        replay_x_ = x0 + 4 * k;
+        auto t0 = clock::now();
+        frame();
+        frame_ms.push_back(ms(t0, clock::now()) - grab_ms_);
+        render_ms.push_back(last_ms_);
+        coarse_frames += last_coarse_ ? 1 : 0;
+        vtkCamera* c = ren_->GetActiveCamera();
+        std::array<double, 9> pose;
+        c->GetPosition(pose.data());
+        c->GetFocalPoint(pose.data() + 3);
+        c->GetViewUp(pose.data() + 6);
+        cams.push_back(pose);
+        coarse.push_back(grabbed_);
+    }
+    replay_buttons_ = 0;
+    auto t_release = clock::now();
+    int refine_frames = 0;
+    do {
+        frame();
+        ++refine_frames;
+    } while (last_coarse_ && refine_frames < 10);
+    const double to_full = ms(t_release, clock::now());
+    // Each coarse frame against the full-quality frame of its camera.
+    coarse_enabled_ = false;
+    std::vector<double> rmse, maxabs;
+    for (size_t k = 0; k < cams.size(); ++k) {
+        vtkCamera* c = ren_->GetActiveCamera();
+        c->SetPosition(cams[k].data());
+        c->SetFocalPoint(cams[k].data() + 3);
+        c->SetViewUp(cams[k].data() + 6);
+        ren_->ResetCameraClippingRange();
+        frame();
+        ImageError e = image_error(coarse[k], grabbed_);
+        rmse.push_back(e.rmse);
+        maxabs.push_back(e.max_abs);
+    }
+    grab_ = false;
+    char buf[1600];
+    std::snprintf(buf, sizeof buf,
+                  "mvr view --bench: %s, %dx%d window, backend %s, coarse: image /%d (%s), step x%.1f\n"
+                  "  full-quality frame before the drag: %.1f ms (render)\n"
+                  "  drag, %d frames (%d coarse): render p50 %.1f ms, p95 %.1f ms; whole frame "
+                  "(render, blit, panels, swap) p50 %.1f ms, p95 %.1f ms\n"
+                  "  release -> full-quality frame on screen: %.1f ms (%d frame(s))\n"
+                  "  coarse frames against full quality (linear RGB of the window): RMSE mean %.4f, "
+                  "max %.4f; largest pixel difference %.3f\n",
+                  scene_path_.c_str(), w, h, model_.backend.c_str(), coarse_factor_,
+                  opt_.coarse == 0 ? "auto" : "--coarse", coarse_step_,
+                  full_before, steps, coarse_frames, percentile(render_ms, 50), percentile(render_ms, 95),
+                  percentile(frame_ms, 50), percentile(frame_ms, 95), to_full, refine_frames,
+                  rmse.empty() ? 0.0 : std::accumulate(rmse.begin(), rmse.end(), 0.0) / rmse.size(),
+                  rmse.empty() ? 0.0 : *std::max_element(rmse.begin(), rmse.end()),
+                  maxabs.empty() ? 0.0 : *std::max_element(maxabs.begin(), maxabs.end()));
+    std::fputs(buf, stdout);
+    if (!opt_.bench_out.empty()) {
+        std::ofstream f(opt_.bench_out);
+        f << buf;
+        if (!f) {
+            std::fprintf(stderr, "mvr view: error: %s: cannot write\n", opt_.bench_out.c_str());
+            return 1;
+        }
+    }
+    return 0;
 }
 
 int Viewer::run() {
