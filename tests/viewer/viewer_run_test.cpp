@@ -215,3 +215,31 @@ TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
     mvr::Image tf = view_ui(dir, "tf", "0 mouse 700 490 0\n1 mouse 700 490 1\n2 mouse 700 490 0\n3 mouse 1090 20 0\n");
     EXPECT_GT(region_rmse(tf, base), 0.01);
 }
+
+TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_gl");
+    Result r;
+    mvr::Image v = view(dir, "gl", "", &r, "--backend gl");
+    EXPECT_NE(r.out.find("backend gl"), std::string::npos) << r.out;
+    Result rr = run("render --size " + std::string(kSize) + " --backend gl -o " + dir + "/render.png");
+    ASSERT_EQ(rr.code, 0) << rr.err;
+    mvr::Image ref = mvr::read_png(dir + "/render.png");
+    EXPECT_GT(mean_rgb(v), 0.08);
+    mvr::ImageError e = mvr::image_error(v, ref);
+    std::printf("mvr view --backend gl against mvr render --backend gl: %s\n", e.str().c_str());
+    EXPECT_LT(e.rmse, 1e-3) << e.str();
+    // Three edits of transfer functions, each drawn: new tables, the same one program.
+    Result ed;
+    mvr::Image edited = view(dir, "edit",
+                             "1 do tf-wl muscle 100 1\n2 do tf-wl muscle 100 1\n3 do opacity bone 0.5\n",
+                             &ed, "--backend gl");
+    EXPECT_GT(mvr::image_error(edited, v).rmse, 0.01);
+    int frames = 0, compiles = -1, uploads = -1;
+    auto at = ed.out.find("frames ");
+    ASSERT_NE(at, std::string::npos) << ed.out;
+    ASSERT_EQ(std::sscanf(ed.out.c_str() + at, "frames %d, backend gl, GL programs compiled %d, GL table uploads %d",
+                          &frames, &compiles, &uploads), 3) << ed.out;
+    EXPECT_EQ(compiles, 1) << ed.out;
+    EXPECT_GE(uploads, 4) << ed.out;  // the first frame's and one per edit (measured: 4)
+}

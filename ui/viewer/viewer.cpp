@@ -1331,6 +1331,11 @@ int Viewer::run() {
                 pending_screenshot_ = opt_.screenshot;
                 frame();
             }
+            // For scripted sessions: what the mapper did (a TF edit must not compile a program).
+            vtkMvrSubspaceMapper* m = vtk_.mapper();
+            std::printf("frames %d, backend %s, GL programs compiled %d, GL table uploads %d\n", frame_,
+                        model_.backend.c_str(), m ? m->GetNumberOfShaderCompiles() : 0,
+                        m ? m->GetNumberOfTableUploads() : 0);
             break;
         }
         if (opt_.frames < 0 && replay_done && drag_button_ < 0 && !last_coarse_)
