@@ -243,3 +243,39 @@ TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
     EXPECT_EQ(compiles, 1) << ed.out;
     EXPECT_GE(uploads, 4) << ed.out;  // the first frame's and one per edit (measured: 4)
 }
+
+TEST(ViewerRun, SavedSceneIsWhatMvrRenderAndTheViewerShow) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_save");
+    const std::string saved = dir + "/saved.json";
+    // Explode, a window/level, a hidden tissue, a turned volume and a turned camera.
+    const std::string edits =
+        "1 do explode 0.6\n1 do tf-wl muscle 100 1.2\n1 do toggle organs\n1 do opacity bone 0.7\n"
+        "2 mouse 80 80 0\n3 mouse 80 80 1\n4 mouse 100 90 1\n5 mouse 100 90 0\n"
+        "8 do save " + saved + "\n";
+    Result r;
+    mvr::Image edited = view(dir, "edited", edits, &r);
+    ASSERT_TRUE(fs::exists(saved)) << r.err;
+    mvr::Image base = view(dir, "base", "");
+    EXPECT_GT(mvr::image_error(edited, base).rmse, 0.02);
+    Result rr = run("render " + saved + " -o " + dir + "/render.png");
+    ASSERT_EQ(rr.code, 0) << rr.err;
+    mvr::Image ref = mvr::read_png(dir + "/render.png");
+    ASSERT_EQ(ref.width, edited.width);
+    mvr::ImageError e = mvr::image_error(edited, ref);
+    std::printf("edited view against mvr render of the saved scene: %s\n", e.str().c_str());
+    EXPECT_LT(e.rmse, 1e-3) << e.str();
+    EXPECT_LE(e.max_abs, 2.0 / 255 + 1e-6) << e.str();
+    // Reloaded in the viewer: the same picture.
+    Result rv;
+    mvr::Image reloaded = view(dir, "reloaded", "", &rv, saved);
+    EXPECT_LT(mvr::image_error(reloaded, edited).rmse, 1e-3) << rv.err;
+    // Saving again over it is refused (the file stays), and allowed when asked.
+    const std::string before = tu::read_text(saved);
+    Result again;
+    view(dir, "again", "1 do explode 1.5\n2 do save " + saved + "\n", &again);
+    EXPECT_NE(again.err.find("exists"), std::string::npos) << again.err;
+    EXPECT_EQ(tu::read_text(saved), before);
+    view(dir, "forced", "1 do explode 1.5\n2 do save " + saved + " overwrite\n", &again);
+    EXPECT_NE(tu::read_text(saved), before);
+}

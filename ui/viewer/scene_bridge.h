@@ -13,6 +13,7 @@
 #include "plugin/core/volume.h"
 #include "plugin/vtk/vtk_scene.h"
 #include "ui/scene/scene.h"
+#include "ui/viewer/view_model.h"
 
 class vtkMvrSubspaceMapper;
 class vtkRenderer;
@@ -24,6 +25,16 @@ Scene load_viewer_scene(const std::string& path);
 // The settings and backend ("cpu", "gl", "auto") the scene asks for.
 RenderSettings scene_settings(const Scene& s);
 std::string scene_backend(const Scene& s);
+
+// The scene as edited, as a scene config `mvr render` reads: the original "data" (paths made
+// absolute), every tissue with its edited transfer function inline, its world transform as a
+// "matrix" and its visibility, the camera as an explicit pose, the settings and a `width` x
+// `height` image. Fails (mvr::Error) for scenes whose volumes are not tissues (cubes, atlas).
+std::string scene_config_json(const Scene& s, const ViewModel& m, const Camera& camera, int width,
+                              int height);
+// Writes `text` to `path` all or nothing (a temporary file renamed); refuses an existing file
+// unless `overwrite`.
+void write_config(const std::string& path, const std::string& text, bool overwrite);
 
 // The volumes of one scene inside a renderer, one mapper port per volume.
 class VtkScene {

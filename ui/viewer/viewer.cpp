@@ -239,6 +239,7 @@ private:
     int find_tissue(const std::string& name) const;
     std::string free_screenshot_name() const;
     void estimate_error();
+    void save_scene(const std::string& path, bool overwrite);
     int run_bench();
 
     Options opt_;
@@ -280,6 +281,8 @@ private:
     std::string tf_path_ = "tf.json";
     bool tf_overwrite_ = false;
     std::string scene_path_;
+    std::string save_path_ = "edited_scene.json";
+    bool save_overwrite_ = false;
     // render state
     std::string last_sig_;
     vtkMTimeType last_cam_mtime_ = 0;
@@ -602,9 +605,12 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
         show_ui_ = true;
     } else if (c == "screenshot" && need(2)) {
         pending_screenshot_ = a[1];
+    } else if (c == "save" && (a.size() == 2 || a.size() == 3)) {
+        save_scene(a[1], a.size() == 3 && a[2] == "overwrite");
     } else if (c != "toggle" && c != "opacity" && c != "tf-add" && c != "tf-wl" && c != "tf-undo" &&
                c != "tf-redo" && c != "tf-load" && c != "select" && c != "open" && c != "view" &&
-               c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" && c != "screenshot") {
+               c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" && c != "screenshot" &&
+               c != "save") {
         error(where + "unknown command \"" + c + "\"");
     }
 }
@@ -699,6 +705,13 @@ void Viewer::panels() {
         ImGui::SameLine();
         if (ImGui::Button("Open")) open_scene(scene_path_, false);
         ImGui::TextDisabled("a scene config or \"default\"");
+        ImGui::SetNextItemWidth(220);
+        ImGui::InputText("##save", &save_path_);
+        ImGui::SameLine();
+        if (ImGui::Button("Save")) save_scene(save_path_, save_overwrite_);
+        ImGui::SameLine();
+        ImGui::Checkbox("overwrite##scene", &save_overwrite_);
+        ImGui::TextDisabled("the edited scene, for mvr render");
     }
     if (ImGui::CollapsingHeader("Camera", ImGuiTreeNodeFlags_DefaultOpen)) {
         const char* labels[] = {"Anterior", "Posterior", "Left", "Right", "Superior", "Inferior"};
@@ -1129,6 +1142,19 @@ std::string Viewer::free_screenshot_name() const {
     for (int i = 1;; ++i) {
         std::string p = "mvr-view-" + std::to_string(i) + ".png";
         if (!fs::exists(p)) return p;
+    }
+}
+
+void Viewer::save_scene(const std::string& path, bool overwrite) {
+    if (!scene_) return;
+    try {
+        int w = 1, h = 1;
+        glfwGetFramebufferSize(win_, &w, &h);
+        Camera cam = vtkconv::camera_from_vtk(ren_->GetActiveCamera());
+        write_config(path, scene_config_json(*scene_, model_, cam, w, h), overwrite);
+        note("saved the scene to " + path + " (mvr render " + path + " -o out.png)");
+    } catch (const std::exception& e) {
+        error(e.what());
     }
 }
 
