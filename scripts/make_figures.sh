@@ -7,3 +7,6 @@ mkdir -p docs/images
 for s in default exploded overlapped two_cubes three_cubes two_cubes_overlap real_mr_kmeans; do
   ./build/mvr render "sample_configs/$s.json" -o "docs/images/$s.png" --stats
 done
+# The viewer with its TF editor open (needs an X display: under xvfb-run when there is none).
+run_x() { if [ -n "${DISPLAY:-}" ]; then "$@"; else xvfb-run -a -s "-screen 0 1280x1024x24" "$@"; fi; }
+run_x ./build/mvr view --replay docs/viewer_figure.replay --frames 12 --screenshot docs/images/viewer.png --force

@@ -1258,7 +1258,7 @@ int Viewer::run_bench() {
     std::vector<double> render_ms, frame_ms;
     std::vector<std::array<double, 9>> cams;
     std::vector<Image> coarse;
-    int coarse_frames = 0;
+    int coarse_frames = 0, drag_factor = 1;
     grab_ = true;
     for (int k = 1; k <= steps; ++k) {
         replay_x_ = x0 + 4 * k;
@@ -1267,6 +1267,7 @@ int Viewer::run_bench() {
         frame_ms.push_back(ms(t0, clock::now()) - grab_ms_);
         render_ms.push_back(last_ms_);
         coarse_frames += last_coarse_ ? 1 : 0;
+        if (k == 1) drag_factor = coarse_factor_;
         vtkCamera* c = ren_->GetActiveCamera();
         std::array<double, 9> pose;
         c->GetPosition(pose.data());
@@ -1307,7 +1308,7 @@ int Viewer::run_bench() {
                   "  release -> full-quality frame on screen: %.1f ms (%d frame(s))\n"
                   "  coarse frames against full quality (linear RGB of the window): RMSE mean %.4f, "
                   "max %.4f; largest pixel difference %.3f\n",
-                  scene_path_.c_str(), w, h, model_.backend.c_str(), coarse_factor_,
+                  scene_path_.c_str(), w, h, model_.backend.c_str(), drag_factor,
                   opt_.coarse == 0 ? "auto" : "--coarse", coarse_step_,
                   full_before, steps, coarse_frames, percentile(render_ms, 50), percentile(render_ms, 95),
                   percentile(frame_ms, 50), percentile(frame_ms, 95), to_full, refine_frames,
