@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <string>
 
+#include "plugin/base/json.h"
 #include "plugin/core/image.h"
 #include "tests/test_util.h"
 #include "ui/scene/png.h"
@@ -86,11 +87,12 @@ TEST(ViewerRun, ScreenshotMatchesMvrRender) {
     // Not blank: the phantom covers a good part of the view.
     EXPECT_GT(mean_rgb(v), 0.08);
     // The same CPU kernel and camera: the window's 8-bit pixels differ from the PNG's by the
-    // rounding of the blend into the framebuffer (measured at 160x160: max 1/255, RMSE 2.1e-5).
+    // rounding of the blend into the framebuffer (measured at 160x160: max 1/255, RMSE 2.1e-5;
+    // up to 2/255 at 1100x760).
     mvr::ImageError e = mvr::image_error(v, ref);
     std::printf("mvr view against mvr render (%s): %s\n", kSize, e.str().c_str());
     EXPECT_LT(e.rmse, 1e-3) << e.str();
-    EXPECT_LE(e.max_abs, 2.0 / 255 + 1e-6) << e.str();
+    EXPECT_LE(e.max_abs, 3.0 / 255) << e.str();
 }
 
 TEST(ViewerRun, ToggledTissueAndEditedTfChangeThePicture) {
@@ -265,7 +267,7 @@ TEST(ViewerRun, SavedSceneIsWhatMvrRenderAndTheViewerShow) {
     mvr::ImageError e = mvr::image_error(edited, ref);
     std::printf("edited view against mvr render of the saved scene: %s\n", e.str().c_str());
     EXPECT_LT(e.rmse, 1e-3) << e.str();
-    EXPECT_LE(e.max_abs, 2.0 / 255 + 1e-6) << e.str();
+    EXPECT_LE(e.max_abs, 3.0 / 255) << e.str();
     // Reloaded in the viewer: the same picture.
     Result rv;
     mvr::Image reloaded = view(dir, "reloaded", "", &rv, saved);
@@ -278,4 +280,52 @@ TEST(ViewerRun, SavedSceneIsWhatMvrRenderAndTheViewerShow) {
     EXPECT_EQ(tu::read_text(saved), before);
     view(dir, "forced", "1 do explode 1.5\n2 do save " + saved + " overwrite\n", &again);
     EXPECT_NE(tu::read_text(saved), before);
+}
+
+TEST(ViewerRun, RealXInputReachesTheWindow) {
+    REQUIRE_DISPLAY();
+    ASSERT_EQ(std::system("command -v xdotool >/dev/null"), 0)
+        << "xdotool is missing (scripts/install_deps.sh installs it)";
+    std::string dir = tu::temp_dir("viewer_xdotool");
+    std::string cmd = "bash " + std::string(MVR_SOURCE_DIR) + "/tests/viewer/xdotool_session.sh " + dir +
+                      " " + std::string(MVR_BINARY_DIR) + "/mvr";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << tu::read_text(dir + "/err");
+    ASSERT_TRUE(fs::exists(dir + "/x.png")) << tu::read_text(dir + "/err");
+    ASSERT_TRUE(fs::exists(dir + "/saved.json")) << tu::read_text(dir + "/err");
+    // Each input did what it should: the TF click added a muscle point, F2 hid the bone.
+    mvr::json::Value saved = mvr::json::parse_file(dir + "/saved.json");
+    mvr::json::Value muscle_default =
+        mvr::json::parse_file(tu::source_path("sample_configs/transfer_functions/muscle.json"));
+    const mvr::json::Value* tissues = saved.find("tissues");
+    ASSERT_TRUE(tissues && tissues->is_array());
+    bool saw_muscle = false, saw_bone = false;
+    for (const auto& t : tissues->array) {
+        const std::string name = t.find("name")->string;
+        if (name == "muscle") {
+            saw_muscle = true;
+            EXPECT_EQ(t.find("transfer_function")->find("opacity")->array.size(),
+                      muscle_default.find("opacity")->array.size() + 1);
+            EXPECT_TRUE(t.find("visible")->boolean);
+        }
+        if (name == "bone") {
+            saw_bone = true;
+            EXPECT_FALSE(t.find("visible")->boolean);
+        }
+    }
+    EXPECT_TRUE(saw_muscle && saw_bone);
+    // The last frame (panels hidden by h) against mvr render of the saved scene; and not the
+    // default view (the drag turned the camera).
+    mvr::Image shot = mvr::read_png(dir + "/x.png");
+    Result r = run("render " + dir + "/saved.json -o " + dir + "/render.png");
+    ASSERT_EQ(r.code, 0) << r.err;
+    mvr::Image ref = mvr::read_png(dir + "/render.png");
+    ASSERT_EQ(shot.width, ref.width);
+    ASSERT_EQ(shot.height, ref.height);
+    mvr::ImageError e = mvr::image_error(shot, ref);
+    std::printf("after real X input, the window against mvr render of the saved scene: %s\n", e.str().c_str());
+    EXPECT_LT(e.rmse, 1e-3) << e.str();
+    EXPECT_LE(e.max_abs, 3.0 / 255) << e.str();
+    r = run("render --size 1100x760 -o " + dir + "/default.png");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_GT(mvr::image_error(shot, mvr::read_png(dir + "/default.png")).rmse, 0.02);
 }

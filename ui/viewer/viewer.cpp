@@ -59,7 +59,7 @@ namespace {
 const char* kViewUsage =
     "usage: mvr view [SCENE] [--size WxH] [--backend cpu|gl|auto] [--no-ui]\n"
     "                [--replay FILE] [--record FILE] [--frames N] [--screenshot PATH] [--force]\n"
-    "                [--coarse F] [--bench [--out FILE]]\n"
+    "                [--save-on-exit FILE] [--coarse F] [--bench [--out FILE]]\n"
     "SCENE: a scene config or \"default\" (the embedded phantom; also without SCENE).\n"
     "Keys: 1-6 anterior/posterior/left/right/superior/inferior view, r reset camera,\n"
     "      h hide/show panels, F1-F9 show/hide tissue 1-9, ctrl+z / ctrl+y undo/redo the\n"
@@ -70,7 +70,7 @@ struct Options {
     std::string scene = "default";
     std::string backend;  // "" : the scene's
     int width = 1100, height = 760;
-    std::string replay, record, screenshot, bench_out;
+    std::string replay, record, screenshot, bench_out, save_on_exit;
     int frames = -1;  // exit after this many frames (and a full-quality one)
     bool force = false, no_ui = false, bench = false;
     int coarse = 0;  // image size divisor while dragging (1: none; 0: auto, from the frame time)
@@ -108,6 +108,8 @@ Options parse_options(int argc, char** argv) {
             o.record = value();
         } else if (a == "--screenshot") {
             o.screenshot = value();
+        } else if (a == "--save-on-exit") {
+            o.save_on_exit = value();
         } else if (a == "--out") {
             o.bench_out = value();
         } else if (a == "--frames") {
@@ -133,7 +135,7 @@ Options parse_options(int argc, char** argv) {
             scene_given = true;
         }
     }
-    for (const std::string* p : {&o.screenshot, &o.record, &o.bench_out})
+    for (const std::string* p : {&o.screenshot, &o.record, &o.bench_out, &o.save_on_exit})
         if (!p->empty() && fs::exists(*p) && !o.force)
             fail(*p + ": exists; not overwriting it (use --force)");
     return o;
@@ -618,12 +620,15 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
 void Viewer::camera_input() {
     ImGuiIO& io = ImGui::GetIO();
     wheel_this_frame_ = false;
+    bool started = false;
     if (drag_button_ < 0 && !io.WantCaptureMouse) {
         for (int b = 0; b < 3; ++b)
-            if (io.MouseClicked[b]) drag_button_ = b;
+            if (io.MouseClicked[b]) drag_button_ = b, started = true;
     }
     if (drag_button_ >= 0 && !io.MouseDown[drag_button_]) drag_button_ = -1;
-    if (drag_button_ >= 0) {
+    // The press's own frame moves nothing: its delta is the pointer's way to the press (one
+    // jump when the move and the press arrive in one frame, as with xdotool).
+    if (drag_button_ >= 0 && !started) {
         double dx = io.MouseDelta.x, dy = io.MouseDelta.y;
         if (!std::isfinite(dx) || !std::isfinite(dy) || std::fabs(dx) > 1e4) dx = dy = 0;
         if (dx != 0 || dy != 0) {
@@ -1352,22 +1357,25 @@ int Viewer::run() {
     while (!glfwWindowShouldClose(win_) && !quit_) {
         frame();
         const bool replay_done = replay_next_ >= replay_.size();
-        if (opt_.frames > 0 && frame_ >= opt_.frames && replay_done && !last_coarse_ && pending_screenshot_.empty()) {
-            if (!opt_.screenshot.empty()) {
-                // One more frame, drawn and then read back before the swap.
-                pending_screenshot_ = opt_.screenshot;
-                frame();
-            }
-            // For scripted sessions: what the mapper did (a TF edit must not compile a program).
-            vtkMvrSubspaceMapper* m = vtk_.mapper();
-            std::printf("frames %d, backend %s, GL programs compiled %d, GL table uploads %d\n", frame_,
-                        model_.backend.c_str(), m ? m->GetNumberOfShaderCompiles() : 0,
-                        m ? m->GetNumberOfTableUploads() : 0);
+        if (opt_.frames > 0 && frame_ >= opt_.frames && replay_done && !last_coarse_ &&
+            pending_screenshot_.empty())
             break;
-        }
         if (opt_.frames < 0 && replay_done && drag_button_ < 0 && !last_coarse_)
             glfwWaitEventsTimeout(0.05);  // idle: no busy loop
     }
+    // Leaving (frame count reached, q, or the window closed): the last picture at full
+    // quality, drawn and read back before the swap; then the scene, when asked for.
+    if (!opt_.screenshot.empty()) {
+        for (int k = 0; k < 3 && last_coarse_; ++k) frame();
+        pending_screenshot_ = opt_.screenshot;
+        frame();
+    }
+    if (!opt_.save_on_exit.empty()) save_scene(opt_.save_on_exit, opt_.force);
+    // For scripted sessions: what the mapper did (a TF edit must not compile a program).
+    vtkMvrSubspaceMapper* m = vtk_.mapper();
+    std::printf("frames %d, backend %s, GL programs compiled %d, GL table uploads %d\n", frame_,
+                model_.backend.c_str(), m ? m->GetNumberOfShaderCompiles() : 0,
+                m ? m->GetNumberOfTableUploads() : 0);
     return 0;
 }
 
