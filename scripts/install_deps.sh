@@ -18,6 +18,8 @@ PACKAGES=(
   libgtest-dev
   # the viewer (GLFW + Dear ImGui)
   libglfw3-dev libimgui-dev
+  # the viewer's turntable videos (OpenCV VideoWriter)
+  libopencv-videoio-dev
   # the viewer's real-input test (X events into the window under Xvfb)
   xdotool
   # DICOM (CT series, DICOMDIR, SEG; JPEG, JPEG-LS, RLE decoders) -- see docs/dicom.md

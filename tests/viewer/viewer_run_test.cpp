@@ -329,3 +329,41 @@ TEST(ViewerRun, RealXInputReachesTheWindow) {
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_GT(mvr::image_error(shot, mvr::read_png(dir + "/default.png")).rmse, 0.02);
 }
+
+#ifdef MVR_HAVE_VIDEOIO
+#include <opencv2/videoio.hpp>
+
+TEST(ViewerRun, TurntableVideoTurnsOnceAroundTheView) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_turntable");
+    const std::string avi = dir + "/turn.avi";
+    Result r = run("view --size " + std::string(kSize) + " --turntable " + avi + " --turntable-frames 8");
+    ASSERT_EQ(r.code, 0) << r.err;
+    mvr::Image first_view = view(dir, "view", "");
+    cv::VideoCapture cap(avi, cv::CAP_OPENCV_MJPEG);
+    ASSERT_TRUE(cap.isOpened());
+    std::vector<mvr::Image> frames;
+    for (cv::Mat m; cap.read(m);) {
+        mvr::Image im(m.cols, m.rows);
+        for (int y = 0; y < m.rows; ++y)
+            for (int x = 0; x < m.cols; ++x) {
+                const unsigned char* p = m.ptr<unsigned char>(y) + 3 * x;
+                float* d = im.pixel(x, y);
+                for (int c = 0; c < 3; ++c) d[c] = p[2 - c] / 255.0f;
+                d[3] = 1;
+            }
+        frames.push_back(im);
+    }
+    ASSERT_EQ(frames.size(), 8u);
+    // Frame 0 is the view (JPEG-compressed), frame 4 the view from behind.
+    double e0 = mvr::image_error(frames[0], first_view).rmse;
+    double e4 = mvr::image_error(frames[4], first_view).rmse;
+    std::printf("turntable frame 0 against the view: RMSE %.4f; frame 4: %.4f\n", e0, e4);
+    EXPECT_LT(e0, 0.03);
+    EXPECT_GT(e4, 0.05);
+    // Never over an existing file.
+    r = run("view --size " + std::string(kSize) + " --turntable " + avi + " --turntable-frames 2");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.err.find("exists"), std::string::npos) << r.err;
+}
+#endif

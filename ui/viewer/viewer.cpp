@@ -47,6 +47,7 @@
 #include "ui/scene/png.h"
 #include "ui/viewer/replay.h"
 #include "ui/viewer/scene_bridge.h"
+#include "ui/viewer/video.h"
 #include "ui/viewer/view_model.h"
 #include "ui/viewer/viewer.h"
 
@@ -59,7 +60,8 @@ namespace {
 const char* kViewUsage =
     "usage: mvr view [SCENE] [--size WxH] [--backend cpu|gl|auto] [--no-ui]\n"
     "                [--replay FILE] [--record FILE] [--frames N] [--screenshot PATH] [--force]\n"
-    "                [--save-on-exit FILE] [--coarse F] [--bench [--out FILE]]\n"
+    "                [--save-on-exit FILE] [--turntable FILE.avi [--turntable-frames N]]\n"
+    "                [--coarse F] [--bench [--out FILE]]\n"
     "SCENE: a scene config or \"default\" (the embedded phantom; also without SCENE).\n"
     "Keys: 1-6 anterior/posterior/left/right/superior/inferior view, r reset camera,\n"
     "      h hide/show panels, F1-F9 show/hide tissue 1-9, ctrl+z / ctrl+y undo/redo the\n"
@@ -70,7 +72,8 @@ struct Options {
     std::string scene = "default";
     std::string backend;  // "" : the scene's
     int width = 1100, height = 760;
-    std::string replay, record, screenshot, bench_out, save_on_exit;
+    std::string replay, record, screenshot, bench_out, save_on_exit, turntable;
+    int turntable_frames = 72;
     int frames = -1;  // exit after this many frames (and a full-quality one)
     bool force = false, no_ui = false, bench = false;
     int coarse = 0;  // image size divisor while dragging (1: none; 0: auto, from the frame time)
@@ -108,6 +111,11 @@ Options parse_options(int argc, char** argv) {
             o.record = value();
         } else if (a == "--screenshot") {
             o.screenshot = value();
+        } else if (a == "--turntable") {
+            o.turntable = value();
+        } else if (a == "--turntable-frames") {
+            o.turntable_frames = to_int(value(), "--turntable-frames");
+            if (o.turntable_frames < 2 || o.turntable_frames > 3600) fail("--turntable-frames must be 2..3600");
         } else if (a == "--save-on-exit") {
             o.save_on_exit = value();
         } else if (a == "--out") {
@@ -135,7 +143,7 @@ Options parse_options(int argc, char** argv) {
             scene_given = true;
         }
     }
-    for (const std::string* p : {&o.screenshot, &o.record, &o.bench_out, &o.save_on_exit})
+    for (const std::string* p : {&o.screenshot, &o.record, &o.bench_out, &o.save_on_exit, &o.turntable})
         if (!p->empty() && fs::exists(*p) && !o.force)
             fail(*p + ": exists; not overwriting it (use --force)");
     return o;
@@ -242,6 +250,7 @@ private:
     std::string free_screenshot_name() const;
     void estimate_error();
     void save_scene(const std::string& path, bool overwrite);
+    void write_turntable(const std::string& path, int frames, bool overwrite);
     int run_bench();
 
     Options opt_;
@@ -304,6 +313,7 @@ private:
     Image grabbed_;
     double grab_ms_ = 0;  // the read-back's time, left out of the bench's frame times
     std::string error_estimate_;
+    bool turntable_request_ = false;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -775,6 +785,10 @@ void Viewer::panels() {
             ImGui::TextWrapped("%s", error_estimate_.c_str());
         }
         if (ImGui::Button("Screenshot")) pending_screenshot_ = free_screenshot_name();
+        ImGui::SameLine();
+        if (ImGui::Button("Turntable video")) turntable_request_ = true;
+        if (ImGui::IsItemHovered())
+            ImGui::SetTooltip("72 full-quality frames around the view up, 24 fps, Motion-JPEG AVI");
     }
     if (ImGui::CollapsingHeader("Tissues", ImGuiTreeNodeFlags_DefaultOpen)) {
         for (size_t i = 0; i < model_.tissues.size(); ++i) tissue_panel(i);
@@ -1163,6 +1177,41 @@ void Viewer::save_scene(const std::string& path, bool overwrite) {
     }
 }
 
+// One turn about the camera's view up through the focal point, `frames` full-quality frames
+// without the panels, as a Motion-JPEG AVI; the camera and panels come back afterwards.
+void Viewer::write_turntable(const std::string& path, int frames, bool overwrite) {
+    try {
+        int w = 1, h = 1;
+        glfwGetFramebufferSize(win_, &w, &h);
+        VideoWriter video(path, w, h, 24.0, overwrite);
+        vtkCamera* c = ren_->GetActiveCamera();
+        vtkNew<vtkCamera> keep;
+        keep->DeepCopy(c);
+        const bool ui = show_ui_, coarse = coarse_enabled_;
+        show_ui_ = false;
+        coarse_enabled_ = false;
+        grab_ = true;
+        for (int k = 0; k < frames; ++k) {
+            frame();
+            video.add(grabbed_);
+            c->Azimuth(360.0 / frames);
+            ren_->ResetCameraClippingRange();
+        }
+        grab_ = false;
+        show_ui_ = ui;
+        coarse_enabled_ = coarse;
+        c->DeepCopy(keep);
+        ren_->ResetCameraClippingRange();
+        video.finish();
+        note("wrote " + path + " (" + std::to_string(frames) + " frames, " + std::to_string(w) + "x" +
+             std::to_string(h) + ")");
+        std::printf("turntable %s (%d frames, %dx%d)\n", path.c_str(), frames, w, h);
+    } catch (const std::exception& e) {
+        grab_ = false;
+        error(e.what());
+    }
+}
+
 void Viewer::estimate_error() {
     // The current settings against the reference (finer step, double precision, exact TF) on
     // a small image of the current view.
@@ -1354,8 +1403,23 @@ int Viewer::run() {
     if (!scene_) return 1;
     show_ui_ = !opt_.no_ui;
     if (opt_.bench) return run_bench();
+    if (!opt_.turntable.empty()) {
+        for (int k = 0; k < 2; ++k) frame();
+        write_turntable(opt_.turntable, opt_.turntable_frames, opt_.force);
+        return error_.empty() ? 0 : 1;
+    }
     while (!glfwWindowShouldClose(win_) && !quit_) {
         frame();
+        if (turntable_request_) {
+            turntable_request_ = false;
+            for (int i = 1;; ++i) {
+                std::string p = "mvr-view-turntable-" + std::to_string(i) + ".avi";
+                if (!fs::exists(p)) {
+                    write_turntable(p, 72, false);
+                    break;
+                }
+            }
+        }
         const bool replay_done = replay_next_ >= replay_.size();
         if (opt_.frames > 0 && frame_ >= opt_.frames && replay_done && !last_coarse_ &&
             pending_screenshot_.empty())
