@@ -48,13 +48,15 @@ Histogram tissue_histogram(const RenderVolume& v, int bins, double lo, double hi
     cv::Mat hist;
     const int channels[] = {0};
     const int sizes[] = {bins};
-    // calcHist's upper bound is exclusive: nudge it so the largest value is counted.
-    const float range[] = {static_cast<float>(lo), std::nextafter(static_cast<float>(hi), INFINITY)};
+    // calcHist's upper bound is exclusive: values equal to hi go to the last bin here.
+    const float range[] = {static_cast<float>(lo), static_cast<float>(hi)};
     const float* ranges[] = {range};
     cv::calcHist(&src, 1, channels, cv::Mat(), hist, 1, sizes, ranges, true, false);
+    const float top = static_cast<float>(hi);
+    const double at_top = static_cast<double>(std::count(values.begin(), values.end(), top));
     double mx = 0;
     for (int b = 0; b < bins; ++b) {
-        h.counts[b] = hist.at<float>(b);
+        h.counts[b] = hist.at<float>(b) + (b == bins - 1 ? at_top : 0.0);
         mx = std::max(mx, h.counts[b]);
     }
     for (int b = 0; b < bins; ++b)
