@@ -287,8 +287,11 @@ TEST(ViewerRun, RealXInputReachesTheWindow) {
     ASSERT_EQ(std::system("command -v xdotool >/dev/null"), 0)
         << "xdotool is missing (scripts/install_deps.sh installs it)";
     std::string dir = tu::temp_dir("viewer_xdotool");
-    std::string cmd = "bash " + std::string(MVR_SOURCE_DIR) + "/tests/viewer/xdotool_session.sh " + dir +
-                      " " + std::string(MVR_BINARY_DIR) + "/mvr";
+    // A display of its own: the pointer and the keyboard focus are the X server's, and other
+    // tests (ctest -j) open windows on the suite's display.
+    ASSERT_EQ(std::system("command -v xvfb-run >/dev/null"), 0) << "xvfb-run is missing";
+    std::string cmd = "xvfb-run -a -s '-screen 0 1280x1024x24' bash " + std::string(MVR_SOURCE_DIR) +
+                      "/tests/viewer/xdotool_session.sh " + dir + " " + std::string(MVR_BINARY_DIR) + "/mvr";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << tu::read_text(dir + "/err");
     ASSERT_TRUE(fs::exists(dir + "/x.png")) << tu::read_text(dir + "/err");
     ASSERT_TRUE(fs::exists(dir + "/saved.json")) << tu::read_text(dir + "/err");
@@ -367,3 +370,16 @@ TEST(ViewerRun, TurntableVideoTurnsOnceAroundTheView) {
     EXPECT_NE(r.err.find("exists"), std::string::npos) << r.err;
 }
 #endif
+
+TEST(ViewerRun, AFirstSceneThatFailsShowsItsErrorAndTheDefault) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_first_bad");
+    tu::write_text(dir + "/bad.json", "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"render\": {\"overlap\": \"max\"}\n}\n");
+    mvr::Image base = view(dir, "base", "");
+    Result r;
+    mvr::Image shown = view(dir, "shown", "", &r, dir + "/bad.json");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("bad.json:3"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("unknown overlap mode"), std::string::npos) << r.err;
+    EXPECT_LT(mvr::image_error(shown, base).rmse, 1e-6);
+}

@@ -3,7 +3,7 @@
 # mouse and keyboard): start `mvr view` (default 1100x760 layout), drag to rotate over the
 # view, click into the TF canvas and drag the new point, F2 (hide bone), h (hide the panels),
 # q (quit: the viewer writes its last frame and the edited scene).
-# usage: xdotool_session.sh OUT_DIR MVR
+# usage: xvfb-run -a bash xdotool_session.sh OUT_DIR MVR   (a display of its own)
 set -u
 D=$1
 MVR=$2
@@ -11,7 +11,7 @@ MVR=$2
 pid=$!
 wid=""
 for _ in $(seq 100); do
-  wid=$(xdotool search --name '^mvr view$' 2>/dev/null | head -1)
+  wid=$(xdotool search --pid "$pid" --name '^mvr view$' 2>/dev/null | head -1)
   [ -n "$wid" ] && break
   sleep 0.1
 done

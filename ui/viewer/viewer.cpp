@@ -552,9 +552,6 @@ void Viewer::apply_replay() {
         io.MouseDown[0] = (replay_buttons_ & 1) != 0;
         io.MouseDown[1] = (replay_buttons_ & 2) != 0;
         io.MouseDown[2] = (replay_buttons_ & 4) != 0;
-        bool shift = false;
-        for (const auto& k : keys_) shift |= k.shift;
-        (void)shift;
     }
 }
 
