@@ -383,3 +383,24 @@ TEST(ViewerRun, AFirstSceneThatFailsShowsItsErrorAndTheDefault) {
     EXPECT_NE(r.err.find("unknown overlap mode"), std::string::npos) << r.err;
     EXPECT_LT(mvr::image_error(shown, base).rmse, 1e-6);
 }
+
+TEST(ViewerRun, ErrorEstimateGrowsWithTheStep) {
+    REQUIRE_DISPLAY();
+    auto estimate = [](const std::string& replay_text) {
+        std::string dir = tu::temp_dir("viewer_estimate");
+        tu::write_text(dir + "/e.replay", replay_text);
+        Result r = run("view --size 200x150 --frames 2 --replay " + dir + "/e.replay");
+        EXPECT_EQ(r.code, 0) << r.err;
+        double rmse = -1, mx = -1;
+        auto at = r.out.find("error estimate: RMSE ");
+        EXPECT_NE(at, std::string::npos) << r.out;
+        if (at != std::string::npos) std::sscanf(r.out.c_str() + at, "error estimate: RMSE %lf, max %lf", &rmse, &mx);
+        return rmse;
+    };
+    double fine = estimate("1 do step 0.5\n1 do estimate-error\n");
+    double coarse = estimate("1 do step 4\n1 do estimate-error\n");
+    std::printf("error estimate RMSE: step 0.5 mm %.4f, step 4 mm %.4f\n", fine, coarse);
+    EXPECT_GT(fine, 0.0);
+    EXPECT_LT(fine, 0.02);
+    EXPECT_GT(coarse, 2 * fine);
+}

@@ -8,7 +8,7 @@
 //                                toggle TISSUE | opacity TISSUE S | tf-add TISSUE X A |
 //                                tf-wl TISSUE SHIFT SCALE | tf-undo TISSUE | tf-redo TISSUE |
 //                                tf-load TISSUE PATH | open PATH | view NAME | explode E |
-//                                screenshot PATH
+//                                screenshot PATH | save PATH [overwrite] | estimate-error | step MM
 // '#' starts a comment. No VTK, no ImGui, no GLFW.
 #pragma once
 

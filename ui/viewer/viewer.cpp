@@ -614,12 +614,17 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
         show_ui_ = true;
     } else if (c == "screenshot" && need(2)) {
         pending_screenshot_ = a[1];
+    } else if (c == "step" && need(2)) {
+        model_.settings.sample_distance = std::max(0.01, num(a[1]));
+    } else if (c == "estimate-error" && need(1)) {
+        estimate_error();
+        std::printf("error estimate: %s\n", error_estimate_.c_str());
     } else if (c == "save" && (a.size() == 2 || a.size() == 3)) {
         save_scene(a[1], a.size() == 3 && a[2] == "overwrite");
     } else if (c != "toggle" && c != "opacity" && c != "tf-add" && c != "tf-wl" && c != "tf-undo" &&
                c != "tf-redo" && c != "tf-load" && c != "select" && c != "open" && c != "view" &&
                c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" && c != "screenshot" &&
-               c != "save") {
+               c != "save" && c != "estimate-error" && c != "step") {
         error(where + "unknown command \"" + c + "\"");
     }
 }
