@@ -1,5 +1,7 @@
 // The TF editor's model (ui/viewer/tf_edit.h): insert, move, delete, clamp, keep sorted,
 // window/level, undo/redo, JSON round trip. No window.
+#include "ui/viewer/tf_edit.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -7,7 +9,6 @@
 #include "plugin/base/error.h"
 #include "tests/test_util.h"
 #include "transfer_functions/tf_io.h"
-#include "ui/viewer/tf_edit.h"
 
 namespace tu = mvr::testing;
 using mvr::TransferFunction;

@@ -1,4 +1,6 @@
 // The panels' model (ui/viewer/view_model.h), the histogram and the replay format: no window.
+#include "ui/viewer/view_model.h"
+
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -6,7 +8,6 @@
 #include "plugin/base/error.h"
 #include "ui/viewer/histogram.h"
 #include "ui/viewer/replay.h"
-#include "ui/viewer/view_model.h"
 
 using namespace mvr;
 using namespace mvr::viewer;
@@ -119,7 +120,8 @@ TEST(ViewerModel, HistogramCountsTheMaskOnly) {
 }
 
 TEST(ViewerReplay, ParsesAndSortsAndNamesBadLines) {
-    auto ev = parse_replay("# c\n3 key f2\n1 mouse 10 20 1  # down\n\n2 wheel -1\n2 do toggle bone\n", "r");
+    auto ev = parse_replay(
+        "# c\n3 key f2\n1 mouse 10 20 1  # down\n\n2 wheel -1\n2 do toggle bone\n", "r");
     ASSERT_EQ(ev.size(), 4u);
     EXPECT_EQ(ev[0].kind, "mouse");
     EXPECT_EQ(ev[0].buttons, 1);

@@ -44,7 +44,8 @@ constexpr const char* kSize = "160x160";
 mvr::Image view(const std::string& dir, const std::string& name, const std::string& replay_text,
                 Result* res = nullptr, const std::string& extra = "") {
     std::string shot = dir + "/" + name + ".png";
-    std::string args = "view --size " + std::string(kSize) + " --no-ui --frames 3 --screenshot " + shot;
+    std::string args =
+        "view --size " + std::string(kSize) + " --no-ui --frames 3 --screenshot " + shot;
     if (!replay_text.empty()) {
         tu::write_text(dir + "/" + name + ".replay", replay_text);
         args += " --replay " + dir + "/" + name + ".replay";
@@ -59,7 +60,8 @@ mvr::Image view(const std::string& dir, const std::string& name, const std::stri
 
 double mean_rgb(const mvr::Image& im) {
     double s = 0;
-    for (size_t i = 0; i < im.rgba.size(); i += 4) s += im.rgba[i] + im.rgba[i + 1] + im.rgba[i + 2];
+    for (size_t i = 0; i < im.rgba.size(); i += 4)
+        s += im.rgba[i] + im.rgba[i + 1] + im.rgba[i + 2];
     return s / (3.0 * im.width * im.height);
 }
 
@@ -132,14 +134,15 @@ TEST(ViewerRun, DragRotatesAndResetComesBack) {
 TEST(ViewerRun, BadSceneAndTfShowFileLineAndKeepTheView) {
     REQUIRE_DISPLAY();
     std::string dir = tu::temp_dir("viewer_bad");
-    tu::write_text(dir + "/bad_scene.json", "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"camera\": {\"view\": \"sideways\"}\n}\n");
+    tu::write_text(
+        dir + "/bad_scene.json",
+        "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"camera\": {\"view\": \"sideways\"}\n}\n");
     tu::write_text(dir + "/bad_tf.json", "{\n  \"opacity\": [[0, 0],\n    [100, 2]]\n}\n");
     mvr::Image base = view(dir, "base", "");
     Result r;
-    mvr::Image after = view(dir, "after",
-                            "1 do open " + dir + "/bad_scene.json\n2 do tf-load muscle " + dir +
-                                "/bad_tf.json\n",
-                            &r);
+    mvr::Image after = view(
+        dir, "after",
+        "1 do open " + dir + "/bad_scene.json\n2 do tf-load muscle " + dir + "/bad_tf.json\n", &r);
     EXPECT_NE(r.err.find("bad_scene.json:3"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("bad_tf.json:3"), std::string::npos) << r.err;
     // Still the scene it had, unchanged.
@@ -179,10 +182,12 @@ double region_rmse(const mvr::Image& a, const mvr::Image& b) {
     return std::sqrt(s / n);
 }
 
-mvr::Image view_ui(const std::string& dir, const std::string& name, const std::string& replay_text) {
+mvr::Image view_ui(const std::string& dir, const std::string& name,
+                   const std::string& replay_text) {
     std::string shot = dir + "/" + name + ".png";
     tu::write_text(dir + "/" + name + ".replay", replay_text);
-    Result r = run("view --frames 3 --screenshot " + shot + " --replay " + dir + "/" + name + ".replay");
+    Result r =
+        run("view --frames 3 --screenshot " + shot + " --replay " + dir + "/" + name + ".replay");
     EXPECT_EQ(r.code, 0) << r.err;
     EXPECT_TRUE(fs::exists(shot)) << r.err;
     if (!fs::exists(shot)) return mvr::Image();
@@ -201,7 +206,8 @@ TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
         s += "0 mouse " + std::to_string(x0) + " " + std::to_string(y0) + " 0\n";
         s += "1 mouse " + std::to_string(x0) + " " + std::to_string(y0) + " 1\n";
         for (int k = 1; k <= 4; ++k)
-            s += std::to_string(1 + k) + " mouse " + std::to_string(x0 + 15 * k) + " " + std::to_string(y0) + " 1\n";
+            s += std::to_string(1 + k) + " mouse " + std::to_string(x0 + 15 * k) + " " +
+                 std::to_string(y0) + " 1\n";
         s += "6 mouse " + std::to_string(x0 + 60) + " " + std::to_string(y0) + " 0\n";
         s += "7 mouse 1090 20 0\n";
         return s;
@@ -214,7 +220,8 @@ TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
     EXPECT_GT(region_rmse(over_view, base), 0.02);
     // A click into the TF editor's canvas adds an opacity point to the selected tissue
     // (muscle): the volumes change, the camera does not turn.
-    mvr::Image tf = view_ui(dir, "tf", "0 mouse 700 490 0\n1 mouse 700 490 1\n2 mouse 700 490 0\n3 mouse 1090 20 0\n");
+    mvr::Image tf = view_ui(
+        dir, "tf", "0 mouse 700 490 0\n1 mouse 700 490 1\n2 mouse 700 490 0\n3 mouse 1090 20 0\n");
     EXPECT_GT(region_rmse(tf, base), 0.01);
 }
 
@@ -224,7 +231,8 @@ TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
     Result r;
     mvr::Image v = view(dir, "gl", "", &r, "--backend gl");
     EXPECT_NE(r.out.find("backend gl"), std::string::npos) << r.out;
-    Result rr = run("render --size " + std::string(kSize) + " --backend gl -o " + dir + "/render.png");
+    Result rr =
+        run("render --size " + std::string(kSize) + " --backend gl -o " + dir + "/render.png");
     ASSERT_EQ(rr.code, 0) << rr.err;
     mvr::Image ref = mvr::read_png(dir + "/render.png");
     EXPECT_GT(mean_rgb(v), 0.08);
@@ -233,15 +241,18 @@ TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
     EXPECT_LT(e.rmse, 1e-3) << e.str();
     // Three edits of transfer functions, each drawn: new tables, the same one program.
     Result ed;
-    mvr::Image edited = view(dir, "edit",
-                             "1 do tf-wl muscle 100 1\n2 do tf-wl muscle 100 1\n3 do opacity bone 0.5\n",
-                             &ed, "--backend gl");
+    mvr::Image edited = view(
+        dir, "edit", "1 do tf-wl muscle 100 1\n2 do tf-wl muscle 100 1\n3 do opacity bone 0.5\n",
+        &ed, "--backend gl");
     EXPECT_GT(mvr::image_error(edited, v).rmse, 0.01);
     int frames = 0, compiles = -1, uploads = -1;
     auto at = ed.out.find("frames ");
     ASSERT_NE(at, std::string::npos) << ed.out;
-    ASSERT_EQ(std::sscanf(ed.out.c_str() + at, "frames %d, backend gl, GL programs compiled %d, GL table uploads %d",
-                          &frames, &compiles, &uploads), 3) << ed.out;
+    ASSERT_EQ(std::sscanf(ed.out.c_str() + at,
+                          "frames %d, backend gl, GL programs compiled %d, GL table uploads %d",
+                          &frames, &compiles, &uploads),
+              3)
+        << ed.out;
     EXPECT_EQ(compiles, 1) << ed.out;
     EXPECT_GE(uploads, 4) << ed.out;  // the first frame's and one per edit (measured: 4)
 }
@@ -254,7 +265,8 @@ TEST(ViewerRun, SavedSceneIsWhatMvrRenderAndTheViewerShow) {
     const std::string edits =
         "1 do explode 0.6\n1 do tf-wl muscle 100 1.2\n1 do toggle organs\n1 do opacity bone 0.7\n"
         "2 mouse 80 80 0\n3 mouse 80 80 1\n4 mouse 100 90 1\n5 mouse 100 90 0\n"
-        "8 do save " + saved + "\n";
+        "8 do save " +
+        saved + "\n";
     Result r;
     mvr::Image edited = view(dir, "edited", edits, &r);
     ASSERT_TRUE(fs::exists(saved)) << r.err;
@@ -290,8 +302,9 @@ TEST(ViewerRun, RealXInputReachesTheWindow) {
     // A display of its own: the pointer and the keyboard focus are the X server's, and other
     // tests (ctest -j) open windows on the suite's display.
     ASSERT_EQ(std::system("command -v xvfb-run >/dev/null"), 0) << "xvfb-run is missing";
-    std::string cmd = "xvfb-run -a -s '-screen 0 1280x1024x24' bash " + std::string(MVR_SOURCE_DIR) +
-                      "/tests/viewer/xdotool_session.sh " + dir + " " + std::string(MVR_BINARY_DIR) + "/mvr";
+    std::string cmd = "xvfb-run -a -s '-screen 0 1280x1024x24' bash " +
+                      std::string(MVR_SOURCE_DIR) + "/tests/viewer/xdotool_session.sh " + dir +
+                      " " + std::string(MVR_BINARY_DIR) + "/mvr";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << tu::read_text(dir + "/err");
     ASSERT_TRUE(fs::exists(dir + "/x.png")) << tu::read_text(dir + "/err");
     ASSERT_TRUE(fs::exists(dir + "/saved.json")) << tu::read_text(dir + "/err");
@@ -325,7 +338,8 @@ TEST(ViewerRun, RealXInputReachesTheWindow) {
     ASSERT_EQ(shot.width, ref.width);
     ASSERT_EQ(shot.height, ref.height);
     mvr::ImageError e = mvr::image_error(shot, ref);
-    std::printf("after real X input, the window against mvr render of the saved scene: %s\n", e.str().c_str());
+    std::printf("after real X input, the window against mvr render of the saved scene: %s\n",
+                e.str().c_str());
     EXPECT_LT(e.rmse, 1e-3) << e.str();
     EXPECT_LE(e.max_abs, 3.0 / 255) << e.str();
     r = run("render --size 1100x760 -o " + dir + "/default.png");
@@ -340,7 +354,8 @@ TEST(ViewerRun, TurntableVideoTurnsOnceAroundTheView) {
     REQUIRE_DISPLAY();
     std::string dir = tu::temp_dir("viewer_turntable");
     const std::string avi = dir + "/turn.avi";
-    Result r = run("view --size " + std::string(kSize) + " --turntable " + avi + " --turntable-frames 8");
+    Result r =
+        run("view --size " + std::string(kSize) + " --turntable " + avi + " --turntable-frames 8");
     ASSERT_EQ(r.code, 0) << r.err;
     mvr::Image first_view = view(dir, "view", "");
     cv::VideoCapture cap(avi, cv::CAP_OPENCV_MJPEG);
@@ -374,7 +389,9 @@ TEST(ViewerRun, TurntableVideoTurnsOnceAroundTheView) {
 TEST(ViewerRun, AFirstSceneThatFailsShowsItsErrorAndTheDefault) {
     REQUIRE_DISPLAY();
     std::string dir = tu::temp_dir("viewer_first_bad");
-    tu::write_text(dir + "/bad.json", "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"render\": {\"overlap\": \"max\"}\n}\n");
+    tu::write_text(
+        dir + "/bad.json",
+        "{\n  \"data\": {\"ct\": \"phantom\"},\n  \"render\": {\"overlap\": \"max\"}\n}\n");
     mvr::Image base = view(dir, "base", "");
     Result r;
     mvr::Image shown = view(dir, "shown", "", &r, dir + "/bad.json");
@@ -394,7 +411,8 @@ TEST(ViewerRun, ErrorEstimateGrowsWithTheStep) {
         double rmse = -1, mx = -1;
         auto at = r.out.find("error estimate: RMSE ");
         EXPECT_NE(at, std::string::npos) << r.out;
-        if (at != std::string::npos) std::sscanf(r.out.c_str() + at, "error estimate: RMSE %lf, max %lf", &rmse, &mx);
+        if (at != std::string::npos)
+            std::sscanf(r.out.c_str() + at, "error estimate: RMSE %lf, max %lf", &rmse, &mx);
         return rmse;
     };
     double fine = estimate("1 do step 0.5\n1 do estimate-error\n");

@@ -1,10 +1,9 @@
 #include "ui/viewer/histogram.h"
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace mvr::viewer {
 
@@ -60,7 +59,8 @@ Histogram tissue_histogram(const RenderVolume& v, int bins, double lo, double hi
         mx = std::max(mx, h.counts[b]);
     }
     for (int b = 0; b < bins; ++b)
-        h.log_norm[b] = mx > 0 ? static_cast<float>(std::log1p(h.counts[b]) / std::log1p(mx)) : 0.0f;
+        h.log_norm[b] =
+            mx > 0 ? static_cast<float>(std::log1p(h.counts[b]) / std::log1p(mx)) : 0.0f;
     return h;
 }
 

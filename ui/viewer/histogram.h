@@ -11,10 +11,10 @@
 namespace mvr::viewer {
 
 struct Histogram {
-    double lo = 0, hi = 1;        // the value range the bins cover
-    std::vector<double> counts;   // voxels per bin
-    std::vector<float> log_norm;  // log(1 + count) / log(1 + max count): 0..1, for drawing
-    size_t voxels = 0;            // voxels counted (inside the mask)
+    double lo = 0, hi = 1;            // the value range the bins cover
+    std::vector<double> counts;       // voxels per bin
+    std::vector<float> log_norm;      // log(1 + count) / log(1 + max count): 0..1, for drawing
+    size_t voxels = 0;                // voxels counted (inside the mask)
     double data_lo = 0, data_hi = 0;  // smallest and largest value counted
 };
 

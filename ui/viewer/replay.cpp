@@ -14,7 +14,8 @@ namespace {
 double number(const std::string& s, const std::string& file, int line, const char* what) {
     char* end = nullptr;
     double v = std::strtod(s.c_str(), &end);
-    if (s.empty() || *end) fail_at(file, line, std::string(what) + " must be a number, got \"" + s + "\"");
+    if (s.empty() || *end)
+        fail_at(file, line, std::string(what) + " must be a number, got \"" + s + "\"");
     return v;
 }
 

@@ -20,8 +20,8 @@ namespace mvr::viewer {
 struct ReplayEvent {
     int frame = 0;
     int line = 0;
-    std::string kind;               // mouse wheel key do
-    double x = 0, y = 0;            // mouse position, or wheel dy in x
+    std::string kind;     // mouse wheel key do
+    double x = 0, y = 0;  // mouse position, or wheel dy in x
     int buttons = 0;
     std::vector<std::string> args;  // key: name [mods]; do: command and arguments
 };

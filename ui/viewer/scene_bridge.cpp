@@ -13,9 +13,9 @@
 #include "plugin/base/error.h"
 #include "plugin/base/json.h"
 #include "plugin/vtk/vtkMvrSubspaceMapper.h"
+#include "plugin/vtk/vtk_convert.h"
 #include "transfer_functions/tf_io.h"
 #include "ui/scene/embedded.h"
-#include "plugin/vtk/vtk_convert.h"
 
 namespace mvr::viewer {
 
@@ -41,11 +41,14 @@ std::string scene_config_json(const Scene& s, const ViewModel& m, const Camera& 
     namespace fs = std::filesystem;
     const SceneDesc& d = s.desc;
     if (d.data.kind == DataDesc::Kind::Cubes)
-        fail(d.file + ": a \"cubes\" scene cannot be saved with its edits (its volumes are no tissues)");
+        fail(d.file +
+             ": a \"cubes\" scene cannot be saved with its edits (its volumes are no tissues)");
     if (d.data.atlas_parcels > 0)
-        fail(d.file + ": an \"atlas\" scene cannot be saved with its edits (give its tissues instead)");
+        fail(d.file +
+             ": an \"atlas\" scene cannot be saved with its edits (give its tissues instead)");
     const bool builtin = d.file == "<default>";
-    json::Value src = builtin ? json::parse(kDefaultSceneJson, "<default>") : json::parse_file(d.file);
+    json::Value src =
+        builtin ? json::parse(kDefaultSceneJson, "<default>") : json::parse_file(d.file);
     const json::Value* data = src.find("data");
     if (!data) fail(d.file + ": no \"data\"");
     json::Value out_data = *data;

@@ -38,7 +38,7 @@ void write_config(const std::string& path, const std::string& text, bool overwri
 
 // The volumes of one scene inside a renderer, one mapper port per volume.
 class VtkScene {
-public:
+  public:
     // Replaces what is in `ren` with `volumes` (ports in order).
     void build(vtkRenderer* ren, const std::vector<RenderVolume>& volumes);
     // Port i draws `v` (its transfer function and transform; the voxels are the ones built),
@@ -50,7 +50,7 @@ public:
     vtkMvrSubspaceMapper* mapper() const { return mapper_; }
     size_t size() const { return parts_.volumes.size(); }
 
-private:
+  private:
     vtkSmartPointer<vtkMvrSubspaceMapper> mapper_;
     vtkconv::VtkVolumes parts_;
     vtkRenderer* ren_ = nullptr;

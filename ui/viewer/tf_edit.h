@@ -17,7 +17,7 @@
 namespace mvr::viewer {
 
 class TfEditModel {
-public:
+  public:
     TfEditModel() = default;
     // `lo`..`hi`: the scalar domain points are kept in (the editor's x axis); widened to
     // include the function's own points.
@@ -85,7 +85,7 @@ public:
     // Writes mvr JSON atomically; refuses an existing file unless `overwrite`.
     void save(const std::string& path, bool overwrite) const;
 
-private:
+  private:
     void before_edit();  // snapshot for undo
     void changed() { ++revision_; }
     void widen(const TransferFunction& tf);

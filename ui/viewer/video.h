@@ -14,15 +14,15 @@ namespace mvr::viewer {
 bool video_supported();
 
 class VideoWriter {
-public:
+  public:
     // Fails (mvr::Error) when `path` exists and !overwrite, or cannot be opened.
     VideoWriter(const std::string& path, int width, int height, double fps, bool overwrite);
-    ~VideoWriter();  // an unfinished video is removed
+    ~VideoWriter();                // an unfinished video is removed
     void add(const Image& frame);  // width x height, linear RGB in [0, 1]
     void finish();                 // closes and renames into place
     int frames() const { return frames_; }
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
     std::string path_, tmp_;

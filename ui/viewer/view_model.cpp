@@ -21,7 +21,8 @@ void ViewModel::reset(const std::vector<RenderVolume>& volumes, const RenderSett
         if (bins > 0) h = tissue_histogram(v, bins);
         double a, b;
         v.tf.range(&a, &b);
-        double dlo = bins > 0 ? std::min(h.data_lo, a) : a, dhi = bins > 0 ? std::max(h.data_hi, b) : b;
+        double dlo = bins > 0 ? std::min(h.data_lo, a) : a,
+               dhi = bins > 0 ? std::max(h.data_hi, b) : b;
         if (bins > 0) h = tissue_histogram(v, bins, dlo, dhi);  // the editor's x axis
         t.hist = std::move(h);
         t.tf = TfEditModel(v.tf, dlo, dhi);
@@ -31,7 +32,8 @@ void ViewModel::reset(const std::vector<RenderVolume>& volumes, const RenderSett
         if (i == 0) {
             lo = wlo, hi = whi;
         } else {
-            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], wlo[k]), hi[k] = std::max(hi[k], whi[k]);
+            for (int k = 0; k < 3; ++k)
+                lo[k] = std::min(lo[k], wlo[k]), hi[k] = std::max(hi[k], whi[k]);
         }
     }
     center_all_ = (lo + hi) * 0.5;
@@ -50,7 +52,8 @@ Mat4 ViewModel::transform(size_t i) const {
     move = move + (c - center_all_) * static_cast<double>(explode);
     Mat4 r = Mat4::rotate(t.rotate[2], {0, 0, 1}) * Mat4::rotate(t.rotate[1], {0, 1, 0}) *
              Mat4::rotate(t.rotate[0], {1, 0, 0});
-    return Mat4::translate(move) * Mat4::translate(c) * r * Mat4::translate(-c) * base_[i].transform;
+    return Mat4::translate(move) * Mat4::translate(c) * r * Mat4::translate(-c) *
+           base_[i].transform;
 }
 
 TransferFunction ViewModel::tf(size_t i) const {

@@ -17,17 +17,17 @@ namespace mvr::viewer {
 struct TissueEdit {
     std::string name;
     bool visible = true;
-    float opacity_scale = 1.0f;        // times every opacity point (clamped to 1)
+    float opacity_scale = 1.0f;          // times every opacity point (clamped to 1)
     float tint[3] = {1.0f, 1.0f, 1.0f};  // times every colour stop
-    float translate[3] = {0, 0, 0};    // mm, after the scene's own transform
-    float rotate[3] = {0, 0, 0};       // degrees about x, y, z through the volume's centre
-    std::string preset;                // the last preset chosen ("" none)
+    float translate[3] = {0, 0, 0};      // mm, after the scene's own transform
+    float rotate[3] = {0, 0, 0};         // degrees about x, y, z through the volume's centre
+    std::string preset;                  // the last preset chosen ("" none)
     TfEditModel tf;
     Histogram hist;
 };
 
 class ViewModel {
-public:
+  public:
     // The plan's volumes and settings; histograms with `bins` bins (0: none, for tests).
     void reset(const std::vector<RenderVolume>& volumes, const RenderSettings& settings,
                const std::string& backend, int bins = 256);
@@ -53,7 +53,7 @@ public:
     Vec3 center(size_t i) const;
     Vec3 center_all() const { return center_all_; }
 
-private:
+  private:
     std::vector<RenderVolume> base_;
     Vec3 center_all_{0, 0, 0};
 };

@@ -4,27 +4,24 @@
 #include <vtk_glew.h>  // before any other GL header
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>
-
-#include <imgui.h>
-#include <imgui_stdlib.h>
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl3.h>
-
+#include <imgui.h>
+#include <imgui_stdlib.h>
 #include <vtkCamera.h>
 #include <vtkGenericOpenGLRenderWindow.h>
 #include <vtkImageData.h>
 #include <vtkMultiVolume.h>
-#include <vtkVolume.h>
 #include <vtkNew.h>
 #include <vtkObjectFactory.h>
 #include <vtkOpenGLState.h>
 #include <vtkOutputWindow.h>
 #include <vtkRenderer.h>
 #include <vtkSmartPointer.h>
+#include <vtkVolume.h>
 
 #include <algorithm>
 #include <array>
-#include <numeric>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -32,6 +29,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -98,7 +96,8 @@ Options parse_options(int argc, char** argv) {
         if (a == "--size") {
             std::string v = value();
             int w = 0, h = 0;
-            if (std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > 8192 || h > 8192)
+            if (std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > 8192 ||
+                h > 8192)
                 fail("--size must be WxH with 64..8192, got \"" + v + "\"");
             o.width = w, o.height = h;
         } else if (a == "--backend") {
@@ -115,7 +114,8 @@ Options parse_options(int argc, char** argv) {
             o.turntable = value();
         } else if (a == "--turntable-frames") {
             o.turntable_frames = to_int(value(), "--turntable-frames");
-            if (o.turntable_frames < 2 || o.turntable_frames > 3600) fail("--turntable-frames must be 2..3600");
+            if (o.turntable_frames < 2 || o.turntable_frames > 3600)
+                fail("--turntable-frames must be 2..3600");
         } else if (a == "--save-on-exit") {
             o.save_on_exit = value();
         } else if (a == "--out") {
@@ -143,7 +143,8 @@ Options parse_options(int argc, char** argv) {
             scene_given = true;
         }
     }
-    for (const std::string* p : {&o.screenshot, &o.record, &o.bench_out, &o.save_on_exit, &o.turntable})
+    for (const std::string* p :
+         {&o.screenshot, &o.record, &o.bench_out, &o.save_on_exit, &o.turntable})
         if (!p->empty() && fs::exists(*p) && !o.force)
             fail(*p + ": exists; not overwriting it (use --force)");
     return o;
@@ -151,14 +152,16 @@ Options parse_options(int argc, char** argv) {
 
 // VTK reports shader errors only in its log: keep them for the window and stderr.
 class ViewerOutput : public vtkOutputWindow {
-public:
+  public:
     static ViewerOutput* New();
     vtkTypeMacro(ViewerOutput, vtkOutputWindow);
     void DisplayErrorText(const char* t) override {
         std::fprintf(stderr, "mvr view: VTK error: %s\n", t);
         if (errors.size() < 8) errors.push_back(t);
     }
-    void DisplayWarningText(const char* t) override { std::fprintf(stderr, "mvr view: VTK: %s\n", t); }
+    void DisplayWarningText(const char* t) override {
+        std::fprintf(stderr, "mvr view: VTK: %s\n", t);
+    }
     void DisplayGenericWarningText(const char* t) override { DisplayWarningText(t); }
     void DisplayText(const char* t) override { std::fprintf(stderr, "%s", t); }
     std::vector<std::string> errors;
@@ -192,9 +195,12 @@ int key_from_name(const std::string& n) {
 }
 
 std::string key_name(int key) {
-    if (key >= GLFW_KEY_A && key <= GLFW_KEY_Z) return std::string(1, static_cast<char>('a' + key - GLFW_KEY_A));
-    if (key >= GLFW_KEY_0 && key <= GLFW_KEY_9) return std::string(1, static_cast<char>('0' + key - GLFW_KEY_0));
-    if (key >= GLFW_KEY_F1 && key <= GLFW_KEY_F12) return "f" + std::to_string(key - GLFW_KEY_F1 + 1);
+    if (key >= GLFW_KEY_A && key <= GLFW_KEY_Z)
+        return std::string(1, static_cast<char>('a' + key - GLFW_KEY_A));
+    if (key >= GLFW_KEY_0 && key <= GLFW_KEY_9)
+        return std::string(1, static_cast<char>('0' + key - GLFW_KEY_0));
+    if (key >= GLFW_KEY_F1 && key <= GLFW_KEY_F12)
+        return "f" + std::to_string(key - GLFW_KEY_F1 + 1);
     if (key == GLFW_KEY_ESCAPE) return "escape";
     if (key == GLFW_KEY_SPACE) return "space";
     return "";
@@ -210,12 +216,12 @@ struct KeyPress {
 }  // namespace
 
 class Viewer {
-public:
+  public:
     explicit Viewer(Options o) : opt_(std::move(o)) {}
     ~Viewer() { shutdown(); }
     int run();
 
-private:
+  private:
     // ---- set-up ----
     bool open_window();
     void shutdown();
@@ -326,7 +332,8 @@ bool Viewer::open_window() {
         std::fprintf(stderr,
                      "mvr view: cannot open a window: %s (no X display? DISPLAY=%s; run on a "
                      "desktop or under xvfb-run)\n",
-                     why ? why : "glfwInit failed", std::getenv("DISPLAY") ? std::getenv("DISPLAY") : "unset");
+                     why ? why : "glfwInit failed",
+                     std::getenv("DISPLAY") ? std::getenv("DISPLAY") : "unset");
         return false;
     }
     glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
@@ -341,7 +348,8 @@ bool Viewer::open_window() {
     if (!win_) {
         const char* why = nullptr;
         glfwGetError(&why);
-        std::fprintf(stderr, "mvr view: cannot create an OpenGL 3.2 window: %s\n", why ? why : "unknown");
+        std::fprintf(stderr, "mvr view: cannot create an OpenGL 3.2 window: %s\n",
+                     why ? why : "unknown");
         return false;
     }
     glfwMakeContextCurrent(win_);
@@ -424,7 +432,8 @@ void Viewer::resolve_backend(const std::string& requested) {
         backend_why_ = "auto: " + why;
     } else {
         model_.backend = requested;
-        backend_why_ = opt_.backend.empty() ? "the scene's render.backend" : "--backend " + requested;
+        backend_why_ =
+            opt_.backend.empty() ? "the scene's render.backend" : "--backend " + requested;
     }
 }
 
@@ -504,8 +513,9 @@ void Viewer::pan(double dx, double dy) {
     Vec3 u{up[0], up[1], up[2]}, d{dop[0], dop[1], dop[2]};
     Vec3 right = normalize(cross(d, u));
     double dist = c->GetDistance();
-    double per_px = c->GetParallelProjection() ? 2.0 * c->GetParallelScale() / h
-                                               : 2.0 * dist * std::tan(c->GetViewAngle() * M_PI / 360.0) / h;
+    double per_px = c->GetParallelProjection()
+                        ? 2.0 * c->GetParallelScale() / h
+                        : 2.0 * dist * std::tan(c->GetViewAngle() * M_PI / 360.0) / h;
     Vec3 m = right * (-dx * per_px) + u * (dy * per_px);
     c->SetPosition(pos[0] + m.x, pos[1] + m.y, pos[2] + m.z);
     c->SetFocalPoint(fp[0] + m.x, fp[1] + m.y, fp[2] + m.z);
@@ -536,7 +546,8 @@ void Viewer::apply_replay() {
             KeyPress k;
             k.key = key_from_name(e.args[0]);
             if (k.key < 0) {
-                error(opt_.replay + ":" + std::to_string(e.line) + ": unknown key \"" + e.args[0] + "\"");
+                error(opt_.replay + ":" + std::to_string(e.line) + ": unknown key \"" + e.args[0] +
+                      "\"");
                 continue;
             }
             k.shift = e.args.size() > 1 && e.args[1] == "shift";
@@ -623,8 +634,8 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
         save_scene(a[1], a.size() == 3 && a[2] == "overwrite");
     } else if (c != "toggle" && c != "opacity" && c != "tf-add" && c != "tf-wl" && c != "tf-undo" &&
                c != "tf-redo" && c != "tf-load" && c != "select" && c != "open" && c != "view" &&
-               c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" && c != "screenshot" &&
-               c != "save" && c != "estimate-error" && c != "step") {
+               c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" &&
+               c != "screenshot" && c != "save" && c != "estimate-error" && c != "step") {
         error(where + "unknown command \"" + c + "\"");
     }
 }
@@ -668,12 +679,14 @@ void Viewer::handle_key(const KeyPress& k) {
     } else if (k.key >= GLFW_KEY_F1 && k.key <= GLFW_KEY_F9) {
         size_t t = static_cast<size_t>(k.key - GLFW_KEY_F1);
         if (t < model_.tissues.size()) model_.tissues[t].visible = !model_.tissues[t].visible;
-    } else if (k.ctrl && k.key == GLFW_KEY_Z && selected_ < static_cast<int>(model_.tissues.size())) {
+    } else if (k.ctrl && k.key == GLFW_KEY_Z &&
+               selected_ < static_cast<int>(model_.tissues.size())) {
         if (k.shift)
             model_.tissues[selected_].tf.redo();
         else
             model_.tissues[selected_].tf.undo();
-    } else if (k.ctrl && k.key == GLFW_KEY_Y && selected_ < static_cast<int>(model_.tissues.size())) {
+    } else if (k.ctrl && k.key == GLFW_KEY_Y &&
+               selected_ < static_cast<int>(model_.tissues.size())) {
         model_.tissues[selected_].tf.redo();
     } else if (k.key == GLFW_KEY_Q) {
         quit_ = true;
@@ -688,7 +701,11 @@ void Viewer::key_input() {
         if (record_.is_open()) {
             std::string n = key_name(k.key);
             if (!n.empty())
-                record_ << frame_ << " key " << n << (k.ctrl ? " ctrl" : k.shift ? " shift" : "") << "\n";
+                record_ << frame_ << " key " << n
+                        << (k.ctrl    ? " ctrl"
+                            : k.shift ? " shift"
+                                      : "")
+                        << "\n";
         }
         // Typing into a text field is ImGui's; replayed keys always reach the viewer.
         if (io.WantCaptureKeyboard && !replay_mouse_ && replay_.empty()) continue;
@@ -707,7 +724,8 @@ void Viewer::tf_edit_started() {
 
 void Viewer::panels() {
     ImGui::SetNextWindowPos(ImVec2(8, 8), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(340, static_cast<float>(opt_.height) - 16), ImGuiCond_FirstUseEver);
+    ImGui::SetNextWindowSize(ImVec2(340, static_cast<float>(opt_.height) - 16),
+                             ImGuiCond_FirstUseEver);
     ImGui::Begin("mvr view");
     if (!error_.empty()) {
         ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1.0f, 0.45f, 0.4f, 1.0f));
@@ -755,11 +773,13 @@ void Viewer::panels() {
         if (ImGui::Combo("overlap", &ov, overlaps, 3)) st.overlap = static_cast<OverlapMode>(ov);
         ImGui::SliderInt("K (subspace)", &st.subspace_length, 1, 256);
         float sd = static_cast<float>(st.sample_distance);
-        if (ImGui::SliderFloat("sample distance", &sd, 0.1f, 5.0f, "%.2f mm", ImGuiSliderFlags_Logarithmic))
+        if (ImGui::SliderFloat("sample distance", &sd, 0.1f, 5.0f, "%.2f mm",
+                               ImGuiSliderFlags_Logarithmic))
             st.sample_distance = std::max(0.01f, sd);
         const char* integrators[] = {"exponential", "preintegrated", "trapezoid", "adaptive"};
         int in = static_cast<int>(st.integrator);
-        if (ImGui::Combo("integrator", &in, integrators, 4)) st.integrator = static_cast<Integrator>(in);
+        if (ImGui::Combo("integrator", &in, integrators, 4))
+            st.integrator = static_cast<Integrator>(in);
         const char* backends[] = {"cpu", "gl"};
         int be = model_.backend == "gl" ? 1 : 0;
         if (ImGui::Combo("backend", &be, backends, 2)) {
@@ -769,7 +789,8 @@ void Viewer::panels() {
         ImGui::TextDisabled("backend: %s (%s)", model_.backend.c_str(), backend_why_.c_str());
         ImGui::SliderFloat("explode", &model_.explode, -1.0f, 3.0f, "%.2f");
         if (ImGui::IsItemHovered())
-            ImGui::SetTooltip("0: as loaded; > 0 tissues move apart; -1: centres together (overlap)");
+            ImGui::SetTooltip(
+                "0: as loaded; > 0 tissues move apart; -1: centres together (overlap)");
         ImGui::Checkbox("coarse while dragging", &coarse_enabled_);
         ImGui::SetNextItemWidth(120);
         ImGui::SliderInt("image /", &opt_.coarse, 0, 4, opt_.coarse == 0 ? "auto" : "%d");
@@ -777,10 +798,12 @@ void Viewer::panels() {
         ImGui::SetNextItemWidth(80);
         ImGui::SliderFloat("step x", &coarse_step_, 1.0f, 4.0f, "%.1f");
         if (last_coarse_)
-            ImGui::Text("frame: %.0f ms (coarse: image /%d, step x%.1f)", last_ms_, coarse_factor_, coarse_step_);
+            ImGui::Text("frame: %.0f ms (coarse: image /%d, step x%.1f)", last_ms_, coarse_factor_,
+                        coarse_step_);
         else
             ImGui::Text("frame: %.0f ms (full quality)", last_ms_);
-        ImGui::TextDisabled("last full %.0f ms, last coarse %.0f ms", last_full_ms_, last_coarse_ms_);
+        ImGui::TextDisabled("last full %.0f ms, last coarse %.0f ms", last_full_ms_,
+                            last_coarse_ms_);
         if (ImGui::Button("Estimate error")) estimate_error();
         if (!error_estimate_.empty()) {
             ImGui::SameLine();
@@ -847,9 +870,9 @@ void Viewer::tf_editor() {
     TissueEdit& t = model_.tissues[selected_];
     TfEditModel& m = t.tf;
     const float ww = 470;
-    ImGui::SetNextWindowPos(ImVec2(static_cast<float>(opt_.width) - ww - 8,
-                                   static_cast<float>(opt_.height) - 330),
-                            ImGuiCond_FirstUseEver);
+    ImGui::SetNextWindowPos(
+        ImVec2(static_cast<float>(opt_.width) - ww - 8, static_cast<float>(opt_.height) - 330),
+        ImGuiCond_FirstUseEver);
     ImGui::SetNextWindowSize(ImVec2(ww, 322), ImGuiCond_FirstUseEver);
     ImGui::Begin("Transfer function");
     ImGui::Text("%s", t.name.c_str());
@@ -891,15 +914,17 @@ void Viewer::tf_editor() {
         pts.push_back(to_px(lo, f.opacity.front().a));
         for (const auto& p : f.opacity) pts.push_back(to_px(p.x, p.a));
         pts.push_back(to_px(hi, f.opacity.back().a));
-        dl->AddPolyline(pts.data(), static_cast<int>(pts.size()), IM_COL32(240, 240, 240, 255), 0, 2.0f);
+        dl->AddPolyline(pts.data(), static_cast<int>(pts.size()), IM_COL32(240, 240, 240, 255), 0,
+                        2.0f);
         for (size_t i = 0; i < f.opacity.size(); ++i) {
             Rgb c = f.color_at(f.opacity[i].x);
             ImU32 col = IM_COL32(static_cast<int>(c.r * 255), static_cast<int>(c.g * 255),
                                  static_cast<int>(c.b * 255), 255);
             ImVec2 q = to_px(f.opacity[i].x, f.opacity[i].a);
             dl->AddCircleFilled(q, 5, col);
-            dl->AddCircle(q, 5, static_cast<int>(i) == drag_point_ ? IM_COL32(255, 255, 0, 255)
-                                                                   : IM_COL32(0, 0, 0, 255));
+            dl->AddCircle(q, 5,
+                          static_cast<int>(i) == drag_point_ ? IM_COL32(255, 255, 0, 255)
+                                                             : IM_COL32(0, 0, 0, 255));
         }
     }
     ImGuiIO& io = ImGui::GetIO();
@@ -928,7 +953,8 @@ void Viewer::tf_editor() {
         if (i >= 0) m.delete_opacity(i);
         drag_point_ = -1;
     }
-    if (active && drag_point_ >= 0 && ImGui::IsMouseDown(0)) drag_point_ = m.move_opacity(drag_point_, mx, ma);
+    if (active && drag_point_ >= 0 && ImGui::IsMouseDown(0))
+        drag_point_ = m.move_opacity(drag_point_, mx, ma);
     if (active && wl_drag_) {
         // Horizontal: level (shift), vertical: window (up narrows, as in Slicer).
         double shift = (io.MousePos.x - wl_start_.x) / cw * (hi - lo);
@@ -937,9 +963,10 @@ void Viewer::tf_editor() {
     }
     if (!active) drag_point_ = -1, wl_drag_ = false;
     if (hovered)
-        ImGui::SetTooltip("x %.0f  opacity %.3f\nclick: add / drag a point, right click: delete\n"
-                          "ctrl+drag or middle drag: window/level",
-                          mx, std::clamp(ma, 0.0, 1.0));
+        ImGui::SetTooltip(
+            "x %.0f  opacity %.3f\nclick: add / drag a point, right click: delete\n"
+            "ctrl+drag or middle drag: window/level",
+            mx, std::clamp(ma, 0.0, 1.0));
 
     // Colour bar with its stops.
     const ImVec2 b0 = ImGui::GetCursorScreenPos();
@@ -949,14 +976,17 @@ void Viewer::tf_editor() {
     const int segs = 128;
     for (int s = 0; s < segs; ++s) {
         Rgb c = f.color_at(lo + (hi - lo) * (s + 0.5) / segs);
-        dl->AddRectFilled(ImVec2(b0.x + cw * s / segs, b0.y), ImVec2(b0.x + cw * (s + 1) / segs + 1, b0.y + bar),
+        dl->AddRectFilled(ImVec2(b0.x + cw * s / segs, b0.y),
+                          ImVec2(b0.x + cw * (s + 1) / segs + 1, b0.y + bar),
                           IM_COL32(static_cast<int>(c.r * 255), static_cast<int>(c.g * 255),
                                    static_cast<int>(c.b * 255), 255));
     }
     for (size_t i = 0; i < f.color.size(); ++i) {
         float x = b0.x + static_cast<float>((f.color[i].x - lo) / (hi - lo)) * cw;
-        ImU32 edge = static_cast<int>(i) == sel_stop_ ? IM_COL32(255, 255, 0, 255) : IM_COL32(0, 0, 0, 255);
-        dl->AddTriangleFilled(ImVec2(x, b0.y + bar - 8), ImVec2(x - 5, b0.y + bar + 2), ImVec2(x + 5, b0.y + bar + 2), edge);
+        ImU32 edge =
+            static_cast<int>(i) == sel_stop_ ? IM_COL32(255, 255, 0, 255) : IM_COL32(0, 0, 0, 255);
+        dl->AddTriangleFilled(ImVec2(x, b0.y + bar - 8), ImVec2(x - 5, b0.y + bar + 2),
+                              ImVec2(x + 5, b0.y + bar + 2), edge);
     }
     double bx = lo + (io.MousePos.x - b0.x) / cw * (hi - lo);
     if (bh && ImGui::IsMouseClicked(0)) {
@@ -975,7 +1005,8 @@ void Viewer::tf_editor() {
 
     if (sel_stop_ >= 0 && sel_stop_ < static_cast<int>(m.tf().color.size())) {
         const ColorPoint& cp = m.tf().color[sel_stop_];
-        float col[3] = {static_cast<float>(cp.r), static_cast<float>(cp.g), static_cast<float>(cp.b)};
+        float col[3] = {static_cast<float>(cp.r), static_cast<float>(cp.g),
+                        static_cast<float>(cp.b)};
         ImGui::SetNextItemWidth(200);
         if (ImGui::ColorEdit3("stop colour", col)) {
             tf_edit_started();
@@ -1041,16 +1072,21 @@ void Viewer::orientation_marker() {
         const char* label;
         ImU32 col;
     };
-    const Axis axes[] = {{{1, 0, 0}, "L", IM_COL32(230, 80, 80, 255)},  {{-1, 0, 0}, "R", IM_COL32(230, 80, 80, 255)},
-                         {{0, 1, 0}, "P", IM_COL32(80, 210, 80, 255)},  {{0, -1, 0}, "A", IM_COL32(80, 210, 80, 255)},
-                         {{0, 0, 1}, "S", IM_COL32(90, 140, 255, 255)}, {{0, 0, -1}, "I", IM_COL32(90, 140, 255, 255)}};
+    const Axis axes[] = {{{1, 0, 0}, "L", IM_COL32(230, 80, 80, 255)},
+                         {{-1, 0, 0}, "R", IM_COL32(230, 80, 80, 255)},
+                         {{0, 1, 0}, "P", IM_COL32(80, 210, 80, 255)},
+                         {{0, -1, 0}, "A", IM_COL32(80, 210, 80, 255)},
+                         {{0, 0, 1}, "S", IM_COL32(90, 140, 255, 255)},
+                         {{0, 0, -1}, "I", IM_COL32(90, 140, 255, 255)}};
     // Farthest first, so the axes pointing at the viewer are drawn on top.
     std::vector<int> order = {0, 1, 2, 3, 4, 5};
-    std::sort(order.begin(), order.end(), [&](int a, int b) { return dot(axes[a].e, d) > dot(axes[b].e, d); });
+    std::sort(order.begin(), order.end(),
+              [&](int a, int b) { return dot(axes[a].e, d) > dot(axes[b].e, d); });
     dl->AddCircleFilled(o, len + 14, IM_COL32(0, 0, 0, 110));
     for (int i : order) {
         const Axis& a = axes[i];
-        ImVec2 p(o.x + len * static_cast<float>(dot(a.e, r)), o.y - len * static_cast<float>(dot(a.e, u)));
+        ImVec2 p(o.x + len * static_cast<float>(dot(a.e, r)),
+                 o.y - len * static_cast<float>(dot(a.e, u)));
         bool away = dot(a.e, d) > 0.3;
         ImU32 col = away ? (a.col & 0x80FFFFFF) : a.col;
         dl->AddLine(o, p, col, 2.0f);
@@ -1064,9 +1100,10 @@ std::string Viewer::signature() const {
     std::string s;
     char buf[256];
     for (const auto& t : model_.tissues) {
-        std::snprintf(buf, sizeof buf, "%d %g %g %g %g %g %g %g %g %g %g %d;", t.visible, t.opacity_scale,
-                      t.tint[0], t.tint[1], t.tint[2], t.translate[0], t.translate[1], t.translate[2],
-                      t.rotate[0], t.rotate[1], t.rotate[2], t.tf.revision());
+        std::snprintf(buf, sizeof buf, "%d %g %g %g %g %g %g %g %g %g %g %d;", t.visible,
+                      t.opacity_scale, t.tint[0], t.tint[1], t.tint[2], t.translate[0],
+                      t.translate[1], t.translate[2], t.rotate[0], t.rotate[1], t.rotate[2],
+                      t.tf.revision());
         s += buf;
     }
     const RenderSettings& st = model_.settings;
@@ -1090,10 +1127,12 @@ void Viewer::sync_and_render() {
         coarse_factor_ = opt_.coarse;
         if (coarse_factor_ == 0) {
             double r = last_full_ms_ / (kCoarseBudgetMs * std::max(1.0f, coarse_step_));
-            coarse_factor_ = std::clamp(static_cast<int>(std::ceil(std::sqrt(std::max(r, 1.0)))), 1, 4);
+            coarse_factor_ =
+                std::clamp(static_cast<int>(std::ceil(std::sqrt(std::max(r, 1.0)))), 1, 4);
         }
     }
-    const bool coarse = coarse_enabled_ && interacting && (coarse_factor_ > 1 || coarse_step_ > 1.0f);
+    const bool coarse =
+        coarse_enabled_ && interacting && (coarse_factor_ > 1 || coarse_step_ > 1.0f);
     if (changed || (last_coarse_ && !coarse)) {
         if (sig != last_sig_) {
             for (size_t i = 0; i < model_.size(); ++i)
@@ -1108,7 +1147,8 @@ void Viewer::sync_and_render() {
         auto t0 = std::chrono::steady_clock::now();
         rw_->Render();
         glFinish();
-        last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                       .count();
         (coarse ? last_coarse_ms_ : last_full_ms_) = last_ms_;
         last_coarse_ = coarse;
         last_sig_ = sig;
@@ -1205,8 +1245,8 @@ void Viewer::write_turntable(const std::string& path, int frames, bool overwrite
         c->DeepCopy(keep);
         ren_->ResetCameraClippingRange();
         video.finish();
-        note("wrote " + path + " (" + std::to_string(frames) + " frames, " + std::to_string(w) + "x" +
-             std::to_string(h) + ")");
+        note("wrote " + path + " (" + std::to_string(frames) + " frames, " + std::to_string(w) +
+             "x" + std::to_string(h) + ")");
         std::printf("turntable %s (%d frames, %dx%d)\n", path.c_str(), frames, w, h);
     } catch (const std::exception& e) {
         grab_ = false;
@@ -1231,8 +1271,9 @@ void Viewer::estimate_error() {
         double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         ImageError e = image_error(a, ref);
         char buf[200];
-        std::snprintf(buf, sizeof buf, "RMSE %.4f, max %.3f against the reference (%dx%d, step/4; %.1f s)",
-                      e.rmse, e.max_abs, st.width, st.height, s);
+        std::snprintf(buf, sizeof buf,
+                      "RMSE %.4f, max %.3f against the reference (%dx%d, step/4; %.1f s)", e.rmse,
+                      e.max_abs, st.width, st.height, s);
         error_estimate_ = buf;
     } catch (const std::exception& e) {
         error(e.what());
@@ -1245,14 +1286,17 @@ void Viewer::frame() {
     ImGui_ImplGlfw_NewFrame();
     apply_replay();
     ImGuiIO& io = ImGui::GetIO();
-    if (record_.is_open() && (io.MousePos.x != rec_x_ || io.MousePos.y != rec_y_ ||
-                              (io.MouseDown[0] | io.MouseDown[1] << 1 | io.MouseDown[2] << 2) != rec_buttons_)) {
+    if (record_.is_open() &&
+        (io.MousePos.x != rec_x_ || io.MousePos.y != rec_y_ ||
+         (io.MouseDown[0] | io.MouseDown[1] << 1 | io.MouseDown[2] << 2) != rec_buttons_)) {
         rec_x_ = io.MousePos.x, rec_y_ = io.MousePos.y;
         rec_buttons_ = io.MouseDown[0] | io.MouseDown[1] << 1 | io.MouseDown[2] << 2;
         if (std::isfinite(rec_x_) && rec_x_ > -1e6)
-            record_ << frame_ << " mouse " << rec_x_ << ' ' << rec_y_ << ' ' << rec_buttons_ << "\n";
+            record_ << frame_ << " mouse " << rec_x_ << ' ' << rec_y_ << ' ' << rec_buttons_
+                    << "\n";
     }
-    if (record_.is_open() && io.MouseWheel != 0) record_ << frame_ << " wheel " << io.MouseWheel << "\n";
+    if (record_.is_open() && io.MouseWheel != 0)
+        record_ << frame_ << " wheel " << io.MouseWheel << "\n";
     ImGui::NewFrame();
     camera_input();
     key_input();
@@ -1272,7 +1316,8 @@ void Viewer::frame() {
     if (grab_) {
         auto g0 = std::chrono::steady_clock::now();
         grabbed_ = read_back();
-        grab_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - g0).count();
+        grab_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - g0)
+                       .count();
     }
     glfwSwapBuffers(win_);
     ++frame_;
@@ -1356,21 +1401,22 @@ int Viewer::run_bench() {
     }
     grab_ = false;
     char buf[1600];
-    std::snprintf(buf, sizeof buf,
-                  "mvr view --bench: %s, %dx%d window, backend %s, coarse: image /%d (%s), step x%.1f\n"
-                  "  full-quality frame before the drag: %.1f ms (render)\n"
-                  "  drag, %d frames (%d coarse): render p50 %.1f ms, p95 %.1f ms; whole frame "
-                  "(render, blit, panels, swap) p50 %.1f ms, p95 %.1f ms\n"
-                  "  release -> full-quality frame on screen: %.1f ms (%d frame(s))\n"
-                  "  coarse frames against full quality (linear RGB of the window): RMSE mean %.4f, "
-                  "max %.4f; largest pixel difference %.3f\n",
-                  scene_path_.c_str(), w, h, model_.backend.c_str(), drag_factor,
-                  opt_.coarse == 0 ? "auto" : "--coarse", coarse_step_,
-                  full_before, steps, coarse_frames, percentile(render_ms, 50), percentile(render_ms, 95),
-                  percentile(frame_ms, 50), percentile(frame_ms, 95), to_full, refine_frames,
-                  rmse.empty() ? 0.0 : std::accumulate(rmse.begin(), rmse.end(), 0.0) / rmse.size(),
-                  rmse.empty() ? 0.0 : *std::max_element(rmse.begin(), rmse.end()),
-                  maxabs.empty() ? 0.0 : *std::max_element(maxabs.begin(), maxabs.end()));
+    std::snprintf(
+        buf, sizeof buf,
+        "mvr view --bench: %s, %dx%d window, backend %s, coarse: image /%d (%s), step x%.1f\n"
+        "  full-quality frame before the drag: %.1f ms (render)\n"
+        "  drag, %d frames (%d coarse): render p50 %.1f ms, p95 %.1f ms; whole frame "
+        "(render, blit, panels, swap) p50 %.1f ms, p95 %.1f ms\n"
+        "  release -> full-quality frame on screen: %.1f ms (%d frame(s))\n"
+        "  coarse frames against full quality (linear RGB of the window): RMSE mean %.4f, "
+        "max %.4f; largest pixel difference %.3f\n",
+        scene_path_.c_str(), w, h, model_.backend.c_str(), drag_factor,
+        opt_.coarse == 0 ? "auto" : "--coarse", coarse_step_, full_before, steps, coarse_frames,
+        percentile(render_ms, 50), percentile(render_ms, 95), percentile(frame_ms, 50),
+        percentile(frame_ms, 95), to_full, refine_frames,
+        rmse.empty() ? 0.0 : std::accumulate(rmse.begin(), rmse.end(), 0.0) / rmse.size(),
+        rmse.empty() ? 0.0 : *std::max_element(rmse.begin(), rmse.end()),
+        maxabs.empty() ? 0.0 : *std::max_element(maxabs.begin(), maxabs.end()));
     std::fputs(buf, stdout);
     if (!opt_.bench_out.empty()) {
         std::ofstream f(opt_.bench_out);
