@@ -126,6 +126,23 @@ TEST(ViewerRun, DragRotatesAndResetComesBack) {
     EXPECT_GT(mvr::image_error(rotated, base).rmse, 0.02);
     mvr::Image reset = view(dir, "reset", drag + "8 key r\n");
     EXPECT_LT(mvr::image_error(reset, base).rmse, 1e-6);
+    // Shift + drag pans, ctrl + drag spins: both move the picture, differently from a
+    // rotation and from each other; r brings each back.
+    auto with = [&](const std::string& mod) {
+        std::string s;
+        for (const char* l : {"1 mouse 80 80 0", "2 mouse 80 80 1", "3 mouse 95 80 1", "4 mouse 110 82 1",
+                              "5 mouse 120 85 1", "6 mouse 120 85 0"})
+            s += std::string(l) + " " + mod + "\n";
+        return s;
+    };
+    mvr::Image panned = view(dir, "pan", with("shift"));
+    mvr::Image spun = view(dir, "spin", with("ctrl"));
+    EXPECT_GT(mvr::image_error(panned, base).rmse, 0.02);
+    EXPECT_GT(mvr::image_error(spun, base).rmse, 0.02);
+    EXPECT_GT(mvr::image_error(panned, rotated).rmse, 0.02);
+    EXPECT_GT(mvr::image_error(spun, rotated).rmse, 0.02);
+    EXPECT_GT(mvr::image_error(spun, panned).rmse, 0.02);
+    EXPECT_LT(mvr::image_error(view(dir, "pan_reset", with("shift") + "8 key r\n"), base).rmse, 1e-6);
     // The posterior view (key 2) is the anterior one seen from behind: different.
     mvr::Image post = view(dir, "post", "1 key 2\n");
     EXPECT_GT(mvr::image_error(post, base).rmse, 0.02);

@@ -1,7 +1,8 @@
 // Recorded input for `mvr view --replay FILE` and `--record FILE`: one event per line,
 // "FRAME KIND ARGS", FRAME the frame the event is applied at (0 is the first):
-//   FRAME mouse X Y BUTTONS      pointer at (X, Y) window pixels, BUTTONS a bit mask
-//                                (1 left, 2 right, 4 middle), held until the next mouse line
+//   FRAME mouse X Y BUTTONS [shift|ctrl]  pointer at (X, Y) window pixels, BUTTONS a bit
+//                                mask (1 left, 2 right, 4 middle), the modifier held with
+//                                it; all held until the next mouse line
 //   FRAME wheel DY               one scroll of DY notches
 //   FRAME key NAME [shift|ctrl]  a key press, NAME a GLFW key as text ("a", "1", "f2", "z")
 //   FRAME do COMMAND ARGS...     a panel action, as the widget does it (see viewer.cpp):

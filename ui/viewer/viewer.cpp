@@ -64,7 +64,7 @@ const char* kViewUsage =
     "Keys: 1-6 anterior/posterior/left/right/superior/inferior view, r reset camera,\n"
     "      h hide/show panels, F1-F9 show/hide tissue 1-9, ctrl+z / ctrl+y undo/redo the\n"
     "      selected tissue's transfer function, q quit. Mouse: left drag rotate, shift+left or\n"
-    "      middle drag pan, right drag or wheel zoom. See docs/viewer.md.\n";
+    "      middle drag pan, right drag or wheel zoom, ctrl+left spin. See docs/viewer.md.\n";
 
 struct Options {
     std::string scene = "default";
@@ -247,6 +247,7 @@ class Viewer {
     void rotate(double dx, double dy);
     void pan(double dx, double dy);
     void zoom(double factor);
+    void spin(double dx);
     // ---- helpers ----
     void error(const std::string& msg);
     void note(const std::string& msg);
@@ -285,6 +286,7 @@ class Viewer {
     bool replay_mouse_ = false;
     double replay_x_ = 0, replay_y_ = 0;
     int replay_buttons_ = 0;
+    std::string replay_mod_;  // "shift", "ctrl" or ""
     std::ofstream record_;
     double rec_x_ = -1, rec_y_ = -1;
     int rec_buttons_ = -1;
@@ -522,6 +524,11 @@ void Viewer::pan(double dx, double dy) {
     ren_->ResetCameraClippingRange();
 }
 
+void Viewer::spin(double dx) {
+    ren_->GetActiveCamera()->Roll(-0.4 * dx);
+    ren_->ResetCameraClippingRange();
+}
+
 void Viewer::zoom(double factor) {
     vtkCamera* c = ren_->GetActiveCamera();
     if (c->GetParallelProjection())
@@ -540,6 +547,7 @@ void Viewer::apply_replay() {
         if (e.kind == "mouse") {
             replay_mouse_ = true;
             replay_x_ = e.x, replay_y_ = e.y, replay_buttons_ = e.buttons;
+            replay_mod_ = e.args.empty() ? "" : e.args[0];
         } else if (e.kind == "wheel") {
             io.MouseWheel += static_cast<float>(e.x);
         } else if (e.kind == "key") {
@@ -563,6 +571,8 @@ void Viewer::apply_replay() {
         io.MouseDown[0] = (replay_buttons_ & 1) != 0;
         io.MouseDown[1] = (replay_buttons_ & 2) != 0;
         io.MouseDown[2] = (replay_buttons_ & 4) != 0;
+        io.KeyShift = replay_mod_ == "shift";
+        io.KeyCtrl = replay_mod_ == "ctrl";
     }
 }
 
@@ -657,8 +667,10 @@ void Viewer::camera_input() {
         if (dx != 0 || dy != 0) {
             if (drag_button_ == 2 || (drag_button_ == 0 && io.KeyShift))
                 pan(dx, dy);
-            else if (drag_button_ == 1 || (drag_button_ == 0 && io.KeyCtrl))
+            else if (drag_button_ == 1)
                 zoom(std::pow(1.01, -dy));
+            else if (drag_button_ == 0 && io.KeyCtrl)
+                spin(dx);  // VTK's trackball: ctrl + left spins about the view direction
             else
                 rotate(dx, dy);
         }
