@@ -240,6 +240,15 @@ TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
     mvr::Image tf = view_ui(
         dir, "tf", "0 mouse 700 490 0\n1 mouse 700 490 1\n2 mouse 700 490 0\n3 mouse 1090 20 0\n");
     EXPECT_GT(region_rmse(tf, base), 0.01);
+    // Ctrl + drag in the canvas is a window/level of the whole function: the picture changes,
+    // and one undo takes the whole drag back.
+    const std::string wl =
+        "0 mouse 700 540 0\n1 mouse 700 540 1 ctrl\n2 mouse 720 530 1 ctrl\n3 mouse 740 520 1 ctrl\n"
+        "4 mouse 760 510 1 ctrl\n5 mouse 760 510 0\n6 mouse 1090 20 0\n";
+    mvr::Image leveled = view_ui(dir, "wl", wl);
+    EXPECT_GT(region_rmse(leveled, base), 0.01);
+    mvr::Image undone = view_ui(dir, "wl_undo", wl + "7 do tf-undo muscle\n");
+    EXPECT_LT(region_rmse(undone, base), 1e-6);
 }
 
 TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
