@@ -448,3 +448,32 @@ TEST(ViewerRun, ErrorEstimateGrowsWithTheStep) {
     EXPECT_LT(fine, 0.02);
     EXPECT_GT(coarse, 2 * fine);
 }
+
+TEST(ViewerRun, BenchDragIsCoarseAndTheReleaseRefines) {
+    REQUIRE_DISPLAY();
+    // Not a timing test: the drag's frames are coarse, one frame after the release is full
+    // quality, and the coarse frames are close to the full ones (measured at 128x128 with
+    // --coarse 2: RMSE mean 0.036, max 0.043).
+    std::string dir = tu::temp_dir("viewer_bench");
+    Result r = run("view --bench --no-ui --size 128x128 --coarse 2 --out " + dir + "/bench.txt");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(tu::read_text(dir + "/bench.txt"), r.out);
+    int frames = 0, coarse = 0, refine = 0;
+    double to_full = 0, mean = -1, mx = -1;
+    auto at = r.out.find("drag, ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "drag, %d frames (%d coarse)", &frames, &coarse), 2) << r.out;
+    at = r.out.find("release -> full-quality frame on screen: ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "release -> full-quality frame on screen: %lf ms (%d frame",
+                          &to_full, &refine), 2) << r.out;
+    at = r.out.find("RMSE mean ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "RMSE mean %lf, max %lf", &mean, &mx), 2) << r.out;
+    EXPECT_EQ(frames, 40);
+    EXPECT_EQ(coarse, 40);
+    EXPECT_EQ(refine, 1);
+    EXPECT_GT(mean, 0.0);  // coarse frames are not the full ones
+    EXPECT_LT(mx, 0.06);
+    EXPECT_NE(r.out.find("image /2"), std::string::npos) << r.out;
+}
