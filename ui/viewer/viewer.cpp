@@ -976,7 +976,7 @@ void Viewer::tf_editor() {
     if (!active) drag_point_ = -1, wl_drag_ = false;
     if (hovered)
         ImGui::SetTooltip(
-            "x %.0f  opacity %.3f\nclick: add / drag a point, right click: delete\n"
+            "x %.4g  opacity %.3f\nclick: add / drag a point, right click: delete\n"
             "ctrl+drag or middle drag: window/level",
             mx, std::clamp(ma, 0.0, 1.0));
 
@@ -1025,13 +1025,13 @@ void Viewer::tf_editor() {
             m.set_color(sel_stop_, col[0], col[1], col[2]);
         }
         ImGui::SameLine();
-        ImGui::TextDisabled("at %.0f", cp.x);
+        ImGui::TextDisabled("at %.4g", cp.x);
     } else {
         ImGui::TextDisabled("click the colour bar to add or pick a colour stop");
     }
     double wlo, whi;
     m.tf().range(&wlo, &whi);
-    ImGui::Text("window %.0f  level %.0f", whi - wlo, 0.5 * (wlo + whi));
+    ImGui::Text("window %.4g  level %.4g", whi - wlo, 0.5 * (wlo + whi));
     ImGui::SameLine();
     ImGui::BeginDisabled(!m.can_undo());
     if (ImGui::Button("Undo")) m.undo();
