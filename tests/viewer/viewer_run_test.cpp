@@ -130,8 +130,8 @@ TEST(ViewerRun, DragRotatesAndResetComesBack) {
     // rotation and from each other; r brings each back.
     auto with = [&](const std::string& mod) {
         std::string s;
-        for (const char* l : {"1 mouse 80 80 0", "2 mouse 80 80 1", "3 mouse 95 80 1", "4 mouse 110 82 1",
-                              "5 mouse 120 85 1", "6 mouse 120 85 0"})
+        for (const char* l : {"1 mouse 80 80 0", "2 mouse 80 80 1", "3 mouse 95 80 1",
+                              "4 mouse 110 82 1", "5 mouse 120 85 1", "6 mouse 120 85 0"})
             s += std::string(l) + " " + mod + "\n";
         return s;
     };
@@ -142,7 +142,8 @@ TEST(ViewerRun, DragRotatesAndResetComesBack) {
     EXPECT_GT(mvr::image_error(panned, rotated).rmse, 0.02);
     EXPECT_GT(mvr::image_error(spun, rotated).rmse, 0.02);
     EXPECT_GT(mvr::image_error(spun, panned).rmse, 0.02);
-    EXPECT_LT(mvr::image_error(view(dir, "pan_reset", with("shift") + "8 key r\n"), base).rmse, 1e-6);
+    EXPECT_LT(mvr::image_error(view(dir, "pan_reset", with("shift") + "8 key r\n"), base).rmse,
+              1e-6);
     // The posterior view (key 2) is the anterior one seen from behind: different.
     mvr::Image post = view(dir, "post", "1 key 2\n");
     EXPECT_GT(mvr::image_error(post, base).rmse, 0.02);
@@ -243,7 +244,8 @@ TEST(ViewerRun, InputGoesToTheUiOverAPanelAndToTheCameraElsewhere) {
     // Ctrl + drag in the canvas is a window/level of the whole function: the picture changes,
     // and one undo takes the whole drag back.
     const std::string wl =
-        "0 mouse 700 540 0\n1 mouse 700 540 1 ctrl\n2 mouse 720 530 1 ctrl\n3 mouse 740 520 1 ctrl\n"
+        "0 mouse 700 540 0\n1 mouse 700 540 1 ctrl\n2 mouse 720 530 1 ctrl\n3 mouse 740 520 1 "
+        "ctrl\n"
         "4 mouse 760 510 1 ctrl\n5 mouse 760 510 0\n6 mouse 1090 20 0\n";
     mvr::Image leveled = view_ui(dir, "wl", wl);
     EXPECT_GT(region_rmse(leveled, base), 0.01);
@@ -265,11 +267,13 @@ TEST(ViewerRun, GlBackendMatchesAndTfEditsCompileNothing) {
     mvr::ImageError e = mvr::image_error(v, ref);
     std::printf("mvr view --backend gl against mvr render --backend gl: %s\n", e.str().c_str());
     EXPECT_LT(e.rmse, 1e-3) << e.str();
-    // Three edits of transfer functions, each drawn: new tables, the same one program.
+    // Three edits of transfer functions and an explode (transforms), each drawn: new tables,
+    // the same one program. (Hiding a tissue does compile another: measured 2.)
     Result ed;
-    mvr::Image edited = view(
-        dir, "edit", "1 do tf-wl muscle 100 1\n2 do tf-wl muscle 100 1\n3 do opacity bone 0.5\n",
-        &ed, "--backend gl");
+    mvr::Image edited = view(dir, "edit",
+                             "1 do tf-wl muscle 100 1\n2 do tf-wl muscle 100 1\n3 do opacity bone "
+                             "0.5\n3 do explode 0.5\n",
+                             &ed, "--backend gl");
     EXPECT_GT(mvr::image_error(edited, v).rmse, 0.01);
     int frames = 0, compiles = -1, uploads = -1;
     auto at = ed.out.find("frames ");
@@ -462,11 +466,15 @@ TEST(ViewerRun, BenchDragIsCoarseAndTheReleaseRefines) {
     double to_full = 0, mean = -1, mx = -1;
     auto at = r.out.find("drag, ");
     ASSERT_NE(at, std::string::npos) << r.out;
-    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "drag, %d frames (%d coarse)", &frames, &coarse), 2) << r.out;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "drag, %d frames (%d coarse)", &frames, &coarse), 2)
+        << r.out;
     at = r.out.find("release -> full-quality frame on screen: ");
     ASSERT_NE(at, std::string::npos) << r.out;
-    ASSERT_EQ(std::sscanf(r.out.c_str() + at, "release -> full-quality frame on screen: %lf ms (%d frame",
-                          &to_full, &refine), 2) << r.out;
+    ASSERT_EQ(
+        std::sscanf(r.out.c_str() + at, "release -> full-quality frame on screen: %lf ms (%d frame",
+                    &to_full, &refine),
+        2)
+        << r.out;
     at = r.out.find("RMSE mean ");
     ASSERT_NE(at, std::string::npos) << r.out;
     ASSERT_EQ(std::sscanf(r.out.c_str() + at, "RMSE mean %lf, max %lf", &mean, &mx), 2) << r.out;

@@ -42,10 +42,12 @@ std::vector<ReplayEvent> parse_replay(const std::string& text, const std::string
         e.frame = static_cast<int>(f);
         e.kind = w[1];
         if (e.kind == "mouse") {
-            if (w.size() != 5 && w.size() != 6) fail_at(file, line, "mouse needs X Y BUTTONS [shift|ctrl]");
+            if (w.size() != 5 && w.size() != 6)
+                fail_at(file, line, "mouse needs X Y BUTTONS [shift|ctrl]");
             if (w.size() == 6) {
                 if (w[5] != "shift" && w[5] != "ctrl")
-                    fail_at(file, line, "mouse modifier must be shift or ctrl, got \"" + w[5] + "\"");
+                    fail_at(file, line,
+                            "mouse modifier must be shift or ctrl, got \"" + w[5] + "\"");
                 e.args.push_back(w[5]);
             }
             e.x = number(w[2], file, line, "X");
