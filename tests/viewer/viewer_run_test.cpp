@@ -485,3 +485,27 @@ TEST(ViewerRun, BenchDragIsCoarseAndTheReleaseRefines) {
     EXPECT_LT(mx, 0.06);
     EXPECT_NE(r.out.find("image /2"), std::string::npos) << r.out;
 }
+
+TEST(ViewerRun, ARecordedSessionReplaysToTheSamePicture) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_record");
+    const std::string input =
+        "1 mouse 60 60 0\n2 mouse 60 60 1\n3 mouse 75 64 1\n4 mouse 90 70 1\n5 mouse 90 70 0\n"
+        "6 key f1\n7 wheel 2\n8 mouse 90 70 1 shift\n9 mouse 100 80 1 shift\n10 mouse 100 80 0\n";
+    Result r;
+    mvr::Image first = view(dir, "first", input, &r, "--record " + dir + "/rec.replay");
+    const std::string rec = tu::read_text(dir + "/rec.replay");
+    EXPECT_NE(rec.find(" key f1"), std::string::npos) << rec;
+    EXPECT_NE(rec.find(" wheel 2"), std::string::npos) << rec;
+    EXPECT_NE(rec.find(" mouse 90 70 1\n"), std::string::npos) << rec;
+    EXPECT_NE(rec.find(" mouse 100 80 1 shift\n"), std::string::npos) << rec;
+    Result r2;
+    std::string args = "view --size " + std::string(kSize) + " --no-ui --frames 3 --screenshot " +
+                       dir + "/again.png --replay " + dir + "/rec.replay";
+    r2 = run(args);
+    ASSERT_EQ(r2.code, 0) << r2.err;
+    mvr::Image again = mvr::read_png(dir + "/again.png");
+    mvr::Image base = view(dir, "base", "");
+    EXPECT_GT(mvr::image_error(first, base).rmse, 0.02);
+    EXPECT_LT(mvr::image_error(again, first).rmse, 1e-6);
+}

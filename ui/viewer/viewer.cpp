@@ -290,6 +290,7 @@ class Viewer {
     std::ofstream record_;
     double rec_x_ = -1, rec_y_ = -1;
     int rec_buttons_ = -1;
+    std::string rec_mod_;
     // TF editor
     int selected_ = 0;
     int drag_point_ = -1, drag_stop_ = -1, sel_stop_ = -1;
@@ -1298,14 +1299,16 @@ void Viewer::frame() {
     ImGui_ImplGlfw_NewFrame();
     apply_replay();
     ImGuiIO& io = ImGui::GetIO();
+    const std::string mod = io.KeyCtrl ? "ctrl" : io.KeyShift ? "shift" : "";
     if (record_.is_open() &&
-        (io.MousePos.x != rec_x_ || io.MousePos.y != rec_y_ ||
+        (io.MousePos.x != rec_x_ || io.MousePos.y != rec_y_ || mod != rec_mod_ ||
          (io.MouseDown[0] | io.MouseDown[1] << 1 | io.MouseDown[2] << 2) != rec_buttons_)) {
         rec_x_ = io.MousePos.x, rec_y_ = io.MousePos.y;
         rec_buttons_ = io.MouseDown[0] | io.MouseDown[1] << 1 | io.MouseDown[2] << 2;
+        rec_mod_ = mod;
         if (std::isfinite(rec_x_) && rec_x_ > -1e6)
             record_ << frame_ << " mouse " << rec_x_ << ' ' << rec_y_ << ' ' << rec_buttons_
-                    << "\n";
+                    << (mod.empty() ? "" : " " + mod) << "\n";
     }
     if (record_.is_open() && io.MouseWheel != 0)
         record_ << frame_ << " wheel " << io.MouseWheel << "\n";
