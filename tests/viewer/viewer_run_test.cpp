@@ -509,3 +509,28 @@ TEST(ViewerRun, ARecordedSessionReplaysToTheSamePicture) {
     EXPECT_GT(mvr::image_error(first, base).rmse, 0.02);
     EXPECT_LT(mvr::image_error(again, first).rmse, 1e-6);
 }
+
+TEST(ViewerRun, SlicerAndParaViewFunctionsLoadIntoATissue) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_import");
+    // Slicer's documented CT-Cardiac3 .vp (Docs/developer_guide/modules/volumerendering.md).
+    tu::write_text(dir + "/cardiac3.vp",
+                   "1\n1\n0.9\n0.1\n0.2\n10\n"
+                   "14 -3024 0 -86.9767 0 45.3791 0.169643 139.919 0.589286 347.907 0.607143 "
+                   "1224.16 0.607143 3071 0.616071\n"
+                   "4 0 1 255 1\n"
+                   "28 -3024 0 0 0 -86.9767 0 0.25098 1 45.3791 1 0 0 139.919 1 0.894893 0.894893 "
+                   "347.907 1 1 0.25098 1224.16 1 1 1 3071 0.827451 0.658824 1\n");
+    tu::write_text(dir + "/pv.json",
+                   "[{\"Name\": \"blue ramp\", \"RGBPoints\": [0, 0, 0, 1, 300, 0, 1, 1],\n"
+                   "  \"Points\": [0, 0, 0.5, 0, 300, 0.9, 0.5, 0]}]\n");
+    mvr::Image base = view(dir, "base", "");
+    Result rv, rp;
+    mvr::Image vp = view(dir, "vp", "1 do tf-load muscle " + dir + "/cardiac3.vp\n", &rv);
+    mvr::Image pv = view(dir, "pv", "1 do tf-load organs " + dir + "/pv.json\n", &rp);
+    EXPECT_EQ(rv.err.find("error"), std::string::npos) << rv.err;
+    EXPECT_EQ(rp.err.find("error"), std::string::npos) << rp.err;
+    EXPECT_GT(mvr::image_error(vp, base).rmse, 0.02);
+    EXPECT_GT(mvr::image_error(pv, base).rmse, 0.005);
+    EXPECT_GT(mvr::image_error(pv, vp).rmse, 0.02);
+}
