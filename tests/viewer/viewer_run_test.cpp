@@ -534,3 +534,17 @@ TEST(ViewerRun, SlicerAndParaViewFunctionsLoadIntoATissue) {
     EXPECT_GT(mvr::image_error(pv, base).rmse, 0.005);
     EXPECT_GT(mvr::image_error(pv, vp).rmse, 0.02);
 }
+
+TEST(ViewerRun, OpeningScenesOneAfterAnotherOnGl) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_reopen");
+    Result r0, r1;
+    mvr::Image fresh = view(dir, "fresh", "", &r0, "--backend gl");
+    mvr::Image again = view(
+        dir, "again",
+        "1 do open " + tu::source_path("sample_configs/three_cubes.json") + "\n3 do open default\n",
+        &r1, "--backend gl");
+    EXPECT_EQ(r1.err.find("error"), std::string::npos) << r1.err;
+    EXPECT_NE(r1.err.find("opened default"), std::string::npos) << r1.err;
+    EXPECT_LT(mvr::image_error(again, fresh).rmse, 1e-6);
+}

@@ -2,6 +2,7 @@
 
 #include <vtkMatrix4x4.h>
 #include <vtkMultiVolume.h>
+#include <vtkRenderWindow.h>
 #include <vtkRenderer.h>
 #include <vtkVolume.h>
 #include <vtkVolumeProperty.h>
@@ -140,6 +141,9 @@ void write_config(const std::string& path, const std::string& text, bool overwri
 
 void VtkScene::build(vtkRenderer* ren, const std::vector<RenderVolume>& volumes) {
     if (ren_ && parts_.multi) ren_->RemoveVolume(parts_.multi);
+    // The old mapper's textures and programs go with it (the window's context is current).
+    if (ren_ && mapper_ && ren_->GetRenderWindow())
+        mapper_->ReleaseGraphicsResources(ren_->GetRenderWindow());
     RenderSettings keep;
     int backend = vtkMvrSubspaceMapper::CPU;
     if (mapper_) {
