@@ -205,3 +205,21 @@ TEST(ViewerTfEdit, BadJsonChangesNothingAndNamesFileAndLine) {
     EXPECT_THROW(m.load("/nonexistent/tf.json"), mvr::Error);
     EXPECT_EQ(m.tf().cache_key(), before);
 }
+
+TEST(ViewerTfEdit, EditsCountStepsNotUndos) {
+    TfEditModel m(ramp(), 0, 200);
+    EXPECT_EQ(m.edits(), 0);
+    m.add_opacity(50, 0.1);
+    m.begin();
+    m.move_opacity(1, 60, 0.2);
+    m.move_opacity(1, 70, 0.3);
+    m.end();
+    EXPECT_EQ(m.edits(), 2);
+    m.begin();  // a group that changes nothing
+    m.move_opacity(1, 70, 0.3);
+    m.end();
+    EXPECT_EQ(m.edits(), 2);
+    m.undo();
+    m.redo();
+    EXPECT_EQ(m.edits(), 2);
+}

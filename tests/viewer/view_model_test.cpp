@@ -147,3 +147,25 @@ TEST(ViewerReplay, ParsesAndSortsAndNamesBadLines) {
     expect_error("1\n", "expected");
     expect_error("1 fly away\n", "unknown event");
 }
+
+TEST(ViewerModel, PanelStateRoundTrip) {
+    ViewModel m;
+    m.reset(two_boxes(), RenderSettings{}, "cpu", 0);
+    const PanelState p0 = m.panel();
+    m.tissues[1].visible = false;
+    m.tissues[0].rotate[1] = 12;
+    m.explode = 0.5f;
+    m.settings.subspace_length = 7;
+    const PanelState p1 = m.panel();
+    EXPECT_NE(p0, p1);
+    m.set_panel(p0);
+    EXPECT_EQ(m.panel(), p0);
+    EXPECT_TRUE(m.tissues[1].visible);
+    EXPECT_EQ(m.settings.subspace_length, 32);
+    m.set_panel(p1);
+    EXPECT_EQ(m.panel(), p1);
+    PanelState other = p1;
+    other.tissues.pop_back();  // another scene's state is refused
+    m.set_panel(other);
+    EXPECT_EQ(m.panel(), p1);
+}

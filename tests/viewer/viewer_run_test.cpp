@@ -548,3 +548,26 @@ TEST(ViewerRun, OpeningScenesOneAfterAnotherOnGl) {
     EXPECT_NE(r1.err.find("opened default"), std::string::npos) << r1.err;
     EXPECT_LT(mvr::image_error(again, fresh).rmse, 1e-6);
 }
+
+TEST(ViewerRun, OneUndoHistoryForPanelsAndTransferFunctions) {
+    REQUIRE_DISPLAY();
+    std::string dir = tu::temp_dir("viewer_undo");
+    mvr::Image base = view(dir, "base", "");
+    const std::string edits =
+        "1 do toggle bone\n2 do tf-wl muscle 300 1\n3 do opacity organs 0.3\n";
+    mvr::Image hidden = view(dir, "hidden", "1 do toggle bone\n");
+    mvr::Image two = view(dir, "two", "1 do toggle bone\n2 do tf-wl muscle 300 1\n");
+    // Undo goes back through a panel edit, a TF edit and a panel edit, in that order.
+    EXPECT_LT(mvr::image_error(view(dir, "u1", edits + "4 key z ctrl\n"), two).rmse, 1e-6);
+    EXPECT_LT(
+        mvr::image_error(view(dir, "u2", edits + "4 key z ctrl\n5 key z ctrl\n"), hidden).rmse,
+        1e-6);
+    mvr::Image u3 = view(dir, "u3", edits + "4 key z ctrl\n5 key z ctrl\n6 do undo\n");
+    EXPECT_LT(mvr::image_error(u3, base).rmse, 1e-6);
+    // Redo forward again; a new edit after an undo drops what could be redone.
+    mvr::Image r2 =
+        view(dir, "r2", edits + "4 do undo\n5 do undo\n6 do undo\n7 key y ctrl\n8 do redo\n");
+    EXPECT_LT(mvr::image_error(r2, two).rmse, 1e-6);
+    mvr::Image nr = view(dir, "nr", edits + "4 do undo\n5 do undo\n6 do toggle bone\n7 do redo\n");
+    EXPECT_LT(mvr::image_error(nr, base).rmse, 1e-6);
+}

@@ -9,7 +9,8 @@
 //                                toggle TISSUE | opacity TISSUE S | tf-add TISSUE X A |
 //                                tf-wl TISSUE SHIFT SCALE | tf-undo TISSUE | tf-redo TISSUE |
 //                                tf-load TISSUE PATH | open PATH | view NAME | explode E |
-//                                screenshot PATH | save PATH [overwrite] | estimate-error | step MM
+//                                screenshot PATH | save PATH [overwrite] | estimate-error | step MM |
+//                                undo | redo
 // '#' starts a comment. No VTK, no ImGui, no GLFW.
 #pragma once
 

@@ -44,6 +44,7 @@ void TfEditModel::before_edit() {
     undo_.push_back(tf_);
     if (undo_.size() > kMaxUndo) undo_.erase(undo_.begin());
     redo_.clear();
+    ++edits_;
 }
 
 void TfEditModel::begin() {
@@ -54,8 +55,10 @@ void TfEditModel::end() {
     if (depth_ == 0) return;
     if (--depth_ > 0) return;
     // A drag that ended where it began leaves no step.
-    if (group_pushed_ && !undo_.empty() && undo_.back().cache_key() == tf_.cache_key())
+    if (group_pushed_ && !undo_.empty() && undo_.back().cache_key() == tf_.cache_key()) {
         undo_.pop_back();
+        --edits_;
+    }
     group_pushed_ = false;
 }
 

@@ -71,6 +71,9 @@ class TfEditModel {
     bool undo();
     bool redo();
     size_t undo_depth() const { return undo_.size(); }
+    // Undo steps made so far (net: a group that changed nothing does not count); undo and redo
+    // leave it alone, so a viewer can tell a new edit from an undo.
+    long edits() const { return edits_; }
     static constexpr size_t kMaxUndo = 256;
 
     // ---- files -------------------------------------------------------------------------------
@@ -94,6 +97,7 @@ class TfEditModel {
     TransferFunction tf_;
     double lo_ = 0, hi_ = 1;
     int revision_ = 0;
+    long edits_ = 0;
     int depth_ = 0;
     bool group_pushed_ = false;
     std::vector<TransferFunction> undo_, redo_;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace mvr::viewer {
 
@@ -80,6 +81,55 @@ std::vector<RenderVolume> ViewModel::visible_volumes() const {
     for (size_t i = 0; i < base_.size(); ++i)
         if (tissues[i].visible) out.push_back(volume(i));
     return out;
+}
+
+bool PanelState::operator==(const PanelState& o) const {
+    if (tissues.size() != o.tissues.size() || explode != o.explode || backend != o.backend)
+        return false;
+    for (size_t i = 0; i < tissues.size(); ++i) {
+        const Tissue &a = tissues[i], &b = o.tissues[i];
+        if (a.visible != b.visible || a.opacity_scale != b.opacity_scale ||
+            std::memcmp(a.tint, b.tint, sizeof a.tint) ||
+            std::memcmp(a.translate, b.translate, sizeof a.translate) ||
+            std::memcmp(a.rotate, b.rotate, sizeof a.rotate))
+            return false;
+    }
+    const RenderSettings &x = settings, &y = o.settings;
+    return x.sample_distance == y.sample_distance && x.subspace_length == y.subspace_length &&
+           x.overlap == y.overlap && x.integrator == y.integrator &&
+           x.termination == y.termination && x.tolerance == y.tolerance &&
+           x.sample_array == y.sample_array;
+}
+
+PanelState ViewModel::panel() const {
+    PanelState p;
+    for (const auto& t : tissues) {
+        PanelState::Tissue s;
+        s.visible = t.visible;
+        s.opacity_scale = t.opacity_scale;
+        for (int k = 0; k < 3; ++k)
+            s.tint[k] = t.tint[k], s.translate[k] = t.translate[k], s.rotate[k] = t.rotate[k];
+        p.tissues.push_back(s);
+    }
+    p.explode = explode;
+    p.settings = settings;
+    p.backend = backend;
+    return p;
+}
+
+void ViewModel::set_panel(const PanelState& p) {
+    if (p.tissues.size() != tissues.size()) return;
+    for (size_t i = 0; i < tissues.size(); ++i) {
+        TissueEdit& t = tissues[i];
+        const PanelState::Tissue& s = p.tissues[i];
+        t.visible = s.visible;
+        t.opacity_scale = s.opacity_scale;
+        for (int k = 0; k < 3; ++k)
+            t.tint[k] = s.tint[k], t.translate[k] = s.translate[k], t.rotate[k] = s.rotate[k];
+    }
+    explode = p.explode;
+    settings = p.settings;
+    backend = p.backend;
 }
 
 }  // namespace mvr::viewer

@@ -26,6 +26,22 @@ struct TissueEdit {
     Histogram hist;
 };
 
+// Everything the panels edit except the transfer functions (those have their own history in
+// TfEditModel): what the viewer's undo restores.
+struct PanelState {
+    struct Tissue {
+        bool visible = true;
+        float opacity_scale = 1, tint[3] = {1, 1, 1}, translate[3] = {0, 0, 0},
+              rotate[3] = {0, 0, 0};
+    };
+    std::vector<Tissue> tissues;
+    float explode = 0;
+    RenderSettings settings;
+    std::string backend;
+    bool operator==(const PanelState& o) const;
+    bool operator!=(const PanelState& o) const { return !(*this == o); }
+};
+
 class ViewModel {
   public:
     // The plan's volumes and settings; histograms with `bins` bins (0: none, for tests).
@@ -49,6 +65,8 @@ class ViewModel {
     TransferFunction tf(size_t i) const;  // the editor's function, scaled and tinted
     RenderVolume volume(size_t i) const;  // base volume with transform(i) and tf(i)
     std::vector<RenderVolume> visible_volumes() const;
+    PanelState panel() const;
+    void set_panel(const PanelState& p);  // a state of this scene (same tissue count)
     // Centre of tissue i as loaded, and of all tissues (world).
     Vec3 center(size_t i) const;
     Vec3 center_all() const { return center_all_; }

@@ -63,8 +63,9 @@ const char* kViewUsage =
     "SCENE: a scene config or \"default\" (the embedded phantom; also without SCENE).\n"
     "Keys: 1-6 anterior/posterior/left/right/superior/inferior view, r reset camera,\n"
     "      h hide/show panels, F1-F9 show/hide tissue 1-9, ctrl+z / ctrl+y undo/redo the\n"
-    "      selected tissue's transfer function, q quit. Mouse: left drag rotate, shift+left or\n"
-    "      middle drag pan, right drag or wheel zoom, ctrl+left spin. See docs/viewer.md.\n";
+    "      last edit (panels or transfer functions), q quit. Mouse: left drag rotate,\n"
+    "      shift+left or middle drag pan, right drag or wheel zoom, ctrl+left spin.\n"
+    "      See docs/viewer.md.\n";
 
 struct Options {
     std::string scene = "default";
@@ -257,6 +258,10 @@ class Viewer {
     std::string free_screenshot_name() const;
     void estimate_error();
     void save_scene(const std::string& path, bool overwrite);
+    void commit_history();  // records the edits made since the last frame without a held widget
+    bool undo();
+    bool redo();
+    void reset_history();
     void write_turntable(const std::string& path, int frames, bool overwrite);
     int run_bench();
 
@@ -323,6 +328,13 @@ class Viewer {
     double grab_ms_ = 0;  // the read-back's time, left out of the bench's frame times
     std::string error_estimate_;
     bool turntable_request_ = false;
+    // One history for the whole window: order_ lists the edits as made, -1 a panel edit (its
+    // state in panel_undo_), i >= 0 a step of tissue i's transfer function (in its
+    // TfEditModel); undo takes the last one back, whichever kind it is.
+    PanelState panel_committed_;
+    std::vector<PanelState> panel_undo_, panel_redo_;
+    std::vector<int> order_, redo_order_;
+    std::vector<long> tf_edits_seen_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -465,6 +477,7 @@ void Viewer::open_scene(const std::string& path, bool initial) {
     const auto& bg = scene_->desc.background;
     ren_->SetBackground(bg[0], bg[1], bg[2]);
     vtk_.build(ren_, scene_->plan.volumes);
+    reset_history();
     selected_ = 0;
     drag_point_ = drag_stop_ = sel_stop_ = -1;
     last_sig_.clear();
@@ -636,6 +649,12 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
         show_ui_ = true;
     } else if (c == "screenshot" && need(2)) {
         pending_screenshot_ = a[1];
+    } else if (c == "undo" && need(1)) {
+        commit_history();
+        undo();
+    } else if (c == "redo" && need(1)) {
+        commit_history();
+        redo();
     } else if (c == "step" && need(2)) {
         model_.settings.sample_distance = std::max(0.01, num(a[1]));
     } else if (c == "estimate-error" && need(1)) {
@@ -646,7 +665,8 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
     } else if (c != "toggle" && c != "opacity" && c != "tf-add" && c != "tf-wl" && c != "tf-undo" &&
                c != "tf-redo" && c != "tf-load" && c != "select" && c != "open" && c != "view" &&
                c != "reset" && c != "explode" && c != "hide-ui" && c != "show-ui" &&
-               c != "screenshot" && c != "save" && c != "estimate-error" && c != "step") {
+               c != "screenshot" && c != "save" && c != "estimate-error" && c != "step" &&
+               c != "undo" && c != "redo") {
         error(where + "unknown command \"" + c + "\"");
     }
 }
@@ -692,15 +712,15 @@ void Viewer::handle_key(const KeyPress& k) {
     } else if (k.key >= GLFW_KEY_F1 && k.key <= GLFW_KEY_F9) {
         size_t t = static_cast<size_t>(k.key - GLFW_KEY_F1);
         if (t < model_.tissues.size()) model_.tissues[t].visible = !model_.tissues[t].visible;
-    } else if (k.ctrl && k.key == GLFW_KEY_Z &&
-               selected_ < static_cast<int>(model_.tissues.size())) {
+    } else if (k.ctrl && k.key == GLFW_KEY_Z) {
+        commit_history();
         if (k.shift)
-            model_.tissues[selected_].tf.redo();
+            redo();
         else
-            model_.tissues[selected_].tf.undo();
-    } else if (k.ctrl && k.key == GLFW_KEY_Y &&
-               selected_ < static_cast<int>(model_.tissues.size())) {
-        model_.tissues[selected_].tf.redo();
+            undo();
+    } else if (k.ctrl && k.key == GLFW_KEY_Y) {
+        commit_history();
+        redo();
     } else if (k.key == GLFW_KEY_Q) {
         quit_ = true;
     }
@@ -747,6 +767,15 @@ void Viewer::panels() {
         if (ImGui::SmallButton("dismiss")) error_.clear();
         ImGui::Separator();
     }
+    ImGui::BeginDisabled(order_.empty());
+    if (ImGui::Button("Undo (ctrl+z)")) undo();
+    ImGui::EndDisabled();
+    ImGui::SameLine();
+    ImGui::BeginDisabled(redo_order_.empty());
+    if (ImGui::Button("Redo (ctrl+y)")) redo();
+    ImGui::EndDisabled();
+    ImGui::SameLine();
+    ImGui::TextDisabled("%zu edit(s)", order_.size());
     if (ImGui::CollapsingHeader("Scene", ImGuiTreeNodeFlags_DefaultOpen)) {
         ImGui::SetNextItemWidth(220);
         ImGui::InputText("##scene", &scene_path_);
@@ -1219,6 +1248,81 @@ std::string Viewer::free_screenshot_name() const {
     }
 }
 
+void Viewer::reset_history() {
+    panel_committed_ = model_.panel();
+    panel_undo_.clear();
+    panel_redo_.clear();
+    order_.clear();
+    redo_order_.clear();
+    tf_edits_seen_.assign(model_.tissues.size(), 0);
+    for (size_t i = 0; i < model_.tissues.size(); ++i)
+        tf_edits_seen_[i] = model_.tissues[i].tf.edits();
+}
+
+void Viewer::commit_history() {
+    if (tf_group_) return;  // a TF drag is still going on
+    PanelState now = model_.panel();
+    if (now != panel_committed_) {
+        panel_undo_.push_back(panel_committed_);
+        if (panel_undo_.size() > TfEditModel::kMaxUndo) panel_undo_.erase(panel_undo_.begin());
+        panel_redo_.clear();
+        panel_committed_ = now;
+        order_.push_back(-1);
+        redo_order_.clear();
+    }
+    for (size_t i = 0; i < model_.tissues.size() && i < tf_edits_seen_.size(); ++i) {
+        const long e = model_.tissues[i].tf.edits();
+        for (long k = tf_edits_seen_[i]; k < e; ++k) {
+            order_.push_back(static_cast<int>(i));
+            redo_order_.clear();
+        }
+        tf_edits_seen_[i] = e;
+    }
+}
+
+bool Viewer::undo() {
+    while (!order_.empty()) {
+        const int e = order_.back();
+        order_.pop_back();
+        if (e < 0) {
+            if (panel_undo_.empty()) continue;
+            panel_redo_.push_back(model_.panel());
+            model_.set_panel(panel_undo_.back());
+            panel_undo_.pop_back();
+            panel_committed_ = model_.panel();
+            redo_order_.push_back(-1);
+            return true;
+        }
+        // A step the TF editor's own Undo has already taken back is skipped.
+        if (e < static_cast<int>(model_.tissues.size()) && model_.tissues[e].tf.undo()) {
+            redo_order_.push_back(e);
+            return true;
+        }
+    }
+    return false;
+}
+
+bool Viewer::redo() {
+    while (!redo_order_.empty()) {
+        const int e = redo_order_.back();
+        redo_order_.pop_back();
+        if (e < 0) {
+            if (panel_redo_.empty()) continue;
+            panel_undo_.push_back(model_.panel());
+            model_.set_panel(panel_redo_.back());
+            panel_redo_.pop_back();
+            panel_committed_ = model_.panel();
+            order_.push_back(-1);
+            return true;
+        }
+        if (e < static_cast<int>(model_.tissues.size()) && model_.tissues[e].tf.redo()) {
+            order_.push_back(e);
+            return true;
+        }
+    }
+    return false;
+}
+
 void Viewer::save_scene(const std::string& path, bool overwrite) {
     if (!scene_) return;
     try {
@@ -1321,6 +1425,7 @@ void Viewer::frame() {
         for (auto& t : model_.tissues) t.tf.end();
         tf_group_ = false;
     }
+    if (!ImGui::IsAnyItemActive()) commit_history();
     ImGui::Render();
     sync_and_render();
     ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
