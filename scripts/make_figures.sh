@@ -12,3 +12,6 @@ ts=$(mktemp -d)
 ./build/mvr phantom -o "$ts/ct.nii.gz" --masks >/dev/null
 ./build/mvr render --ct "$ts/ct.nii.gz" --labels "$ts/ct_segmentations" -o docs/images/totalseg_folder.png --stats
 rm -rf "$ts"
+# The viewer with its TF editor open (needs an X display: under xvfb-run when there is none).
+run_x() { if [ -n "${DISPLAY:-}" ]; then "$@"; else xvfb-run -a -s "-screen 0 1280x1024x24" "$@"; fi; }
+run_x ./build/mvr view --replay docs/viewer_figure.replay --frames 12 --screenshot docs/images/viewer.png --force

@@ -7,9 +7,15 @@ set(MVR_NIBABEL_DATA "/usr/lib/python3/dist-packages/nibabel/tests/data")
 add_library(mvr_testing INTERFACE)
 target_link_libraries(mvr_testing INTERFACE mvr_base mvr_tf mvr_core mvr_phantom mvr_loaders mvr_dicom
                       mvr_scene mvr_vtk mvr_bench)
+if(TARGET mvr_viewer_model)  # MVR_BUILD_VIEWER
+  target_link_libraries(mvr_testing INTERFACE mvr_viewer_model)
+endif()
 
 # One test executable per area: tests/<area>/*_test.cpp.
 set(MVR_TEST_AREAS base tf core loaders dicom phantom scene vtk cli bench gl stability)
+if(TARGET mvr_viewer_model)
+  list(APPEND MVR_TEST_AREAS viewer)
+endif()
 foreach(area ${MVR_TEST_AREAS})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
   if(NOT srcs)
@@ -27,6 +33,9 @@ foreach(area ${MVR_TEST_AREAS})
 endforeach()
 
 add_dependencies(test_cli mvr)
+if(TARGET test_viewer)
+  add_dependencies(test_viewer mvr)
+endif()
 
 # The installed package: a VTK application outside the tree builds with find_package(mvr)
 # and renders (tests/install/find_package_test.sh).
