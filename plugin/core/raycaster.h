@@ -22,43 +22,11 @@
 #include "plugin/core/camera.h"
 #include "plugin/core/render_settings.h"
 #include "plugin/core/image.h"
+#include "plugin/core/ray_interval.h"
+#include "plugin/core/render_stats.h"
 #include "plugin/core/volume.h"
 
 namespace mvr {
-
-struct RenderStats {
-    uint64_t pixels_traced = 0;     // pixels inside the projected volume boxes
-    uint64_t rays = 0;              // rays that hit at least one volume box
-    uint64_t samples = 0;           // classified samples taken (all volumes)
-    // Samples inside a volume up to where each ray terminated (all of them for rays that did
-    // not): what an ideal caster must take. samples / samples_needed is the overshoot.
-    uint64_t samples_needed = 0;
-    // Samples of all volume intervals, before termination and empty-space skipping.
-    uint64_t samples_inside = 0;
-    uint64_t subspaces = 0;         // subspaces sampled and composited
-    uint64_t single_volume_subspaces = 0;  // ... of them with one volume (smart selector path)
-    uint64_t subspaces_skipped = 0;  // subspaces jumped over (no volume touches them)
-    uint64_t samples_jumped = 0;     // empty samples between volumes jumped over (both paths)
-    uint64_t terminated = 0;        // rays stopped early by opacity
-    // The packet path (rays traced a vector of rays at a time, one sample per lane and step):
-    // the rays it traced and the vector lanes its classifications ran, of which `samples`
-    // counts only the lanes with a sample (lane use = packet samples / packet_lane_slots).
-    uint64_t packet_rays = 0;
-    uint64_t packet_samples = 0;
-    uint64_t packet_lane_slots = 0;
-    uint64_t packet_overlap_steps = 0;  // lane steps where several volumes met (combined)
-    // Of the packet rays, those of the queues of one-volume rays whose idle lanes take the
-    // queue's next rays (kernel.h, RayQueue), and the times lanes were refilled.
-    uint64_t queue_rays = 0;
-    uint64_t queue_refills = 0;
-    std::string simd;               // instruction set of the vector path, or "scalar"
-    double seconds = 0;
-    std::string str() const;
-    // Which paths the rays took: packets (queued or not, lane steps that combined co-located
-    // samples) or ray by ray (subspaces composited directly with one volume, or through the
-    // sample array, or skipped), and the empty samples jumped.
-    std::string paths() const;
-};
 
 using RenderProgress = std::function<void(double fraction)>;
 
@@ -97,7 +65,7 @@ private:
                                    const RenderProgress&);
     Image image_;
     std::vector<uint8_t> drawn_;  // per tile: 1 where a pixel may be non-zero
-    struct Scratch;               // the threads' tracers (raycaster.cpp)
+    struct Scratch;               // the threads' tracers and tile lists (raycaster.cpp)
     std::unique_ptr<Scratch> scratch_;
 };
 
@@ -117,20 +85,5 @@ struct ReferenceSettings {
 Image render_reference(const std::vector<RenderVolume>& volumes, const Camera& camera,
                        const RenderSettings& settings, const ReferenceSettings& ref = {},
                        DepthLimit depth = {});
-
-// The sample range of one ray through one volume: samples k_begin..k_end (inclusive), with
-// the ray's interval [t_in, t_out]. Exposed for tests and the render plan.
-struct RayInterval {
-    int64_t k_begin = 0, k_end = -1;
-    double t_in = 0, t_out = -1;
-    bool empty() const { return k_end < k_begin; }
-};
-// Intersects a ray (world origin, unit direction) with a volume's index box, clipped to
-// [t_min, t_max]. Rays parallel to a face are handled without dividing by zero.
-RayInterval intersect_volume(const Mat4& world_to_index, const double lo[3], const double hi[3],
-                             Vec3 origin, Vec3 dir, double ds, double t_min, double t_max);
-// The same with the ray already in index space (origin o, direction d: t stays world length).
-RayInterval intersect_index_space(Vec3 o, Vec3 d, const double lo[3], const double hi[3], double ds,
-                                  double t_min, double t_max);
 
 }  // namespace mvr
