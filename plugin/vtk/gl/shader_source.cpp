@@ -274,6 +274,67 @@ std::string grid_fetch(const ProgramPlan& plan, size_t g, bool linear) {
     return f;
 }
 
+// The generic program's volumes section (generic.glsl): per grid a fetch case and per mask
+// page a mask case, nothing per volume.
+std::string generic_volumes(const ProgramPlan& plan) {
+    std::string fetch_cases, mask_cases;
+    bool any_linear = false, any_nearest = false;
+    for (const VolumePlan& vp : plan.volumes) (vp.linear ? any_linear : any_nearest) = true;
+    const bool one_way = !(any_linear && any_nearest);
+    for (size_t g = 0; g < plan.grids.size(); ++g) {
+        const std::string G = std::to_string(g);
+        if (one_way)
+            fetch_cases += fill("generic.glsl:fetch_case_one", section("generic.glsl", "fetch_case_one"),
+                                {{"G", G},
+                                 {"HOW", any_linear ? "trilinear" : "nearest voxel"},
+                                 {"FETCH", grid_fetch(plan, g, any_linear)}});
+        else
+            fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
+                                {{"G", G},
+                                 {"LINEAR", grid_fetch(plan, g, true)},
+                                 {"NEAREST", grid_fetch(plan, g, false)}});
+    }
+    const char* mask_section = !one_way ? "mask_case" : any_linear ? "mask_case_linear" : "mask_case_nearest";
+    for (int p = 0; p < plan.mask_pages; ++p)
+        mask_cases += fill(std::string("generic.glsl:") + mask_section, section("generic.glsl", mask_section),
+                           {{"P", std::to_string(p)}});
+    return fill("generic.glsl:volumes", section("generic.glsl", "volumes"), {},
+                {{"FETCH_CASES", fetch_cases}, {"MASK_CASES", mask_cases}});
+}
+
+// Volume vp's section of a specialised program (volume.glsl): its mask, classification
+// (table or pre-integrated, stiff or not) filled with its values.
+std::string volume_code(const ProgramPlan& plan, const VolumePlan& vp, const Values& values) {
+    // Grids with NaN voxels are interpolated by hand, skipping them (no data).
+    const bool nan_grid = plan.grids[vp.grid].nan;
+    const bool mask = vp.mask_page >= 0;
+    Values slots;
+    slots["MASK_DECL"] =
+        mask ? fill("volume.glsl:mask_decl", section("volume.glsl", "mask_decl"), values) : "";
+    slots["MASK_CALL"] =
+        mask ? fill("volume.glsl:mask",
+                    section("volume.glsl", vp.linear ? "mask_linear" : "mask_nearest"), values)
+             : "";
+    Values inner;
+    inner["NAN_CHECK"] = nan_grid ? section("volume.glsl", "nan_check") : "";
+    const char* opacity = mask ? "opacity" : "opacity_unmasked";
+    inner["OPACITY"] = fill(std::string("volume.glsl:") + opacity, section("volume.glsl", opacity), values);
+    inner["STIFF"] =
+        vp.stiff ? fill("volume.glsl:classify_stiff", section("volume.glsl", "classify_stiff"), values) : "";
+    slots["PRE_DECL"] =
+        (vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values) : "") +
+        (vp.stiff ? fill("volume.glsl:stiff_decl", section("volume.glsl", "stiff_decl"), values) : "");
+    Values pre_inner;
+    const char* pre_call = vp.stiff ? "pre_call_stiff" : "pre_call";
+    pre_inner["PRE_CALL"] = fill(std::string("volume.glsl:") + pre_call, section("volume.glsl", pre_call), values);
+    slots["CLASSIFY"] =
+        vp.preintegrated
+            ? fill("volume.glsl:classify_pre", section("volume.glsl", "classify_pre"), values, pre_inner)
+            : fill("volume.glsl:classify_table", section("volume.glsl", "classify_table"), values,
+                   inner);
+    return fill("volume.glsl:volume", section("volume.glsl", "volume"), values, slots);
+}
+
 }  // namespace
 
 std::string fragment_source(const ProgramPlan& plan) {
@@ -346,29 +407,7 @@ std::string fragment_source(const ProgramPlan& plan) {
         defines += pre ? "#define MVR_PREINTEGRATION\n#define MVR_VOLUME_TEXELS 17\n"
                        : "#define MVR_VOLUME_TEXELS 17\n";
         for (size_t v = 0; v < n; ++v) check_volume(plan, v);
-        std::string fetch_cases, mask_cases;
-        bool any_linear = false, any_nearest = false;
-        for (const VolumePlan& vp : plan.volumes) (vp.linear ? any_linear : any_nearest) = true;
-        const bool one_way = !(any_linear && any_nearest);
-        for (size_t g = 0; g < plan.grids.size(); ++g) {
-            const std::string G = std::to_string(g);
-            if (one_way)
-                fetch_cases += fill("generic.glsl:fetch_case_one", section("generic.glsl", "fetch_case_one"),
-                                    {{"G", G},
-                                     {"HOW", any_linear ? "trilinear" : "nearest voxel"},
-                                     {"FETCH", grid_fetch(plan, g, any_linear)}});
-            else
-                fetch_cases += fill("generic.glsl:fetch_case", section("generic.glsl", "fetch_case"),
-                                    {{"G", G},
-                                     {"LINEAR", grid_fetch(plan, g, true)},
-                                     {"NEAREST", grid_fetch(plan, g, false)}});
-        }
-        const char* mask_section = !one_way ? "mask_case" : any_linear ? "mask_case_linear" : "mask_case_nearest";
-        for (int p = 0; p < plan.mask_pages; ++p)
-            mask_cases += fill(std::string("generic.glsl:") + mask_section, section("generic.glsl", mask_section),
-                               {{"P", std::to_string(p)}});
-        std::string vols = fill("generic.glsl:volumes", section("generic.glsl", "volumes"), {},
-                                {{"FETCH_CASES", fetch_cases}, {"MASK_CASES", mask_cases}});
+        std::string vols = generic_volumes(plan);
         std::string march =
             fill("generic.glsl:march", section("generic.glsl", "march"), {}, {{"OVERLAP", overlap}});
         return main_source(vols, march, section("generic.glsl", "setup_call"));
@@ -379,38 +418,10 @@ std::string fragment_source(const ProgramPlan& plan) {
         const VolumePlan& vp = plan.volumes[v];
         check_volume(plan, v);
         const std::string V = std::to_string(v), G = std::to_string(vp.grid);
-        // Grids with NaN voxels are interpolated by hand, skipping them (no data).
-        const bool nan_grid = plan.grids[vp.grid].nan;
         const std::string fetch = grid_fetch(plan, vp.grid, vp.linear);
         Values values = {
             {"V", V}, {"G", G}, {"FETCH", fetch}, {"P", std::to_string(std::max(0, vp.mask_page))}};
-        const bool mask = vp.mask_page >= 0;
-        Values slots;
-        slots["MASK_DECL"] =
-            mask ? fill("volume.glsl:mask_decl", section("volume.glsl", "mask_decl"), values) : "";
-        slots["MASK_CALL"] =
-            mask ? fill("volume.glsl:mask",
-                        section("volume.glsl", vp.linear ? "mask_linear" : "mask_nearest"), values)
-                 : "";
-        Values inner;
-        inner["NAN_CHECK"] = nan_grid ? section("volume.glsl", "nan_check") : "";
-        const char* opacity = mask ? "opacity" : "opacity_unmasked";
-        inner["OPACITY"] = fill(std::string("volume.glsl:") + opacity, section("volume.glsl", opacity), values);
-        inner["STIFF"] =
-            vp.stiff ? fill("volume.glsl:classify_stiff", section("volume.glsl", "classify_stiff"), values) : "";
-        slots["PRE_DECL"] =
-            (vp.preintegrated ? fill("volume.glsl:pre_decl", section("volume.glsl", "pre_decl"), values) : "") +
-            (vp.stiff ? fill("volume.glsl:stiff_decl", section("volume.glsl", "stiff_decl"), values) : "");
-        Values pre_inner;
-        const char* pre_call = vp.stiff ? "pre_call_stiff" : "pre_call";
-        pre_inner["PRE_CALL"] = fill(std::string("volume.glsl:") + pre_call, section("volume.glsl", pre_call), values);
-        slots["CLASSIFY"] =
-            vp.preintegrated
-                ? fill("volume.glsl:classify_pre", section("volume.glsl", "classify_pre"), values, pre_inner)
-                : fill("volume.glsl:classify_table", section("volume.glsl", "classify_table"), values,
-                       inner);
-        volumes +=
-            fill("volume.glsl:volume", section("volume.glsl", "volume"), values, slots) + "\n";
+        volumes += volume_code(plan, vp, values) + "\n";
         setup += fill("volume.glsl:setup_call", section("volume.glsl", "setup_call"), values);
         if (multi) {
             ranges +=
