@@ -166,17 +166,7 @@ void GlRenderer::Impl::write_volume_rows(const Vec3& ref, Bindings& b) {
         r[51] = p.rescale[0];
         r[55] = p.rescale[1];
     }
-    if (!volume_tex) {
-        volume_tex = vtkSmartPointer<vtkTextureObject>::New();
-        volume_tex->SetContext(context);
-        volume_tex->SetInternalFormat(GL_RGBA32F);
-        volume_tex->SetFormat(GL_RGBA);
-        volume_tex->SetDataType(GL_FLOAT);
-        volume_tex->SetMinificationFilter(vtkTextureObject::Nearest);
-        volume_tex->SetMagnificationFilter(vtkTextureObject::Nearest);
-        volume_tex->SetWrapS(vtkTextureObject::ClampToEdge);
-        volume_tex->SetWrapT(vtkTextureObject::ClampToEdge);
-    }
+    if (!volume_tex) volume_tex = float_texture_2d(context, vtkTextureObject::Nearest);
     if (!volume_tex->Create2DFromRaw(kVolumeTexels, n, 4, VTK_FLOAT, rows.data()))
         fail("GL backend: could not write the volume parameters");
     b.bind(volume_tex, "mvrVolumes");

@@ -97,6 +97,9 @@ bool is_preintegrated(const RenderVolume& v, const RenderSettings& st);
 void col_major(const Mat4& m, float out[16]);
 void to_float3(const double in[3], float out[3]);
 unsigned gl_internal_format(TexelFormat f);
+// An RGBA float 2D texture (tables, volume rows) with the given filter, clamped at its edges;
+// its texels are written with Create2DFromRaw.
+vtkSmartPointer<vtkTextureObject> float_texture_2d(vtkOpenGLRenderWindow* context, int filter);
 
 // Per-volume uniform values, computed in prepare() (double precision), set in draw().
 struct VolumeParams {

@@ -105,6 +105,19 @@ unsigned gl_internal_format(TexelFormat f) {
     return GL_R32F;
 }
 
+vtkSmartPointer<vtkTextureObject> float_texture_2d(vtkOpenGLRenderWindow* context, int filter) {
+    auto t = vtkSmartPointer<vtkTextureObject>::New();
+    t->SetContext(context);
+    t->SetInternalFormat(GL_RGBA32F);
+    t->SetFormat(GL_RGBA);
+    t->SetDataType(GL_FLOAT);
+    t->SetMinificationFilter(filter);
+    t->SetMagnificationFilter(filter);
+    t->SetWrapS(vtkTextureObject::ClampToEdge);
+    t->SetWrapT(vtkTextureObject::ClampToEdge);
+    return t;
+}
+
 }  // namespace detail
 
 void GlRenderer::Impl::release_data(vtkWindow* win) {
@@ -306,17 +319,7 @@ void GlRenderer::Impl::update_tables(const std::vector<const RenderVolume*>& vol
             std::copy(parts[k]->begin(), parts[k]->end(),
                       texels.begin() + static_cast<size_t>(table_rows[i][k]) * table_width * 4);
     }
-    if (!table_tex) {
-        table_tex = vtkSmartPointer<vtkTextureObject>::New();
-        table_tex->SetContext(context);
-        table_tex->SetInternalFormat(GL_RGBA32F);
-        table_tex->SetFormat(GL_RGBA);
-        table_tex->SetDataType(GL_FLOAT);
-        table_tex->SetMinificationFilter(vtkTextureObject::Nearest);
-        table_tex->SetMagnificationFilter(vtkTextureObject::Nearest);
-        table_tex->SetWrapS(vtkTextureObject::ClampToEdge);
-        table_tex->SetWrapT(vtkTextureObject::ClampToEdge);
-    }
+    if (!table_tex) table_tex = float_texture_2d(context, vtkTextureObject::Nearest);
     if (!table_tex->Create2DFromRaw(table_width, rows, 4, VTK_FLOAT, texels.data()))
         fail("GL backend: could not write the transfer-function tables");
     table_keys = std::move(keys);
@@ -391,17 +394,7 @@ void GlRenderer::Impl::update_preintegration(const std::vector<const RenderVolum
                       pt.table->e.begin() + static_cast<size_t>(i + 1) * n * 4,
                       texels.begin() + (static_cast<size_t>(pt.y0 + i) * width + pt.x0) * 4);
     }
-    if (!pre_tex) {
-        pre_tex = vtkSmartPointer<vtkTextureObject>::New();
-        pre_tex->SetContext(context);
-        pre_tex->SetInternalFormat(GL_RGBA32F);
-        pre_tex->SetFormat(GL_RGBA);
-        pre_tex->SetDataType(GL_FLOAT);
-        pre_tex->SetMinificationFilter(vtkTextureObject::Linear);
-        pre_tex->SetMagnificationFilter(vtkTextureObject::Linear);
-        pre_tex->SetWrapS(vtkTextureObject::ClampToEdge);
-        pre_tex->SetWrapT(vtkTextureObject::ClampToEdge);
-    }
+    if (!pre_tex) pre_tex = float_texture_2d(context, vtkTextureObject::Linear);
     if (!pre_tex->Create2DFromRaw(width, height, 4, VTK_FLOAT, texels.data()))
         fail("GL backend: could not write the pre-integration tables");
     pre_size[0] = width;
