@@ -17,6 +17,7 @@
 #include "plugin/base/error.h"
 #include "ui/cli/args.h"
 #include "ui/bench/bench.h"
+#include "ui/bench/scene_bench.h"
 #include "ui/bench/error_vs_time.h"
 #include "ui/bench/work_precision.h"
 
@@ -57,10 +58,33 @@ int cmd_error_vs_time(int argc, char** argv) {
     return 0;
 }
 
+namespace {
+
+// The repository's sample_configs/ for a run from anywhere: the working directory's, else the
+// one beside the build folder holding this binary (build/mvr -> sample_configs/).
+std::string find_sample_configs() {
+    namespace fs = std::filesystem;
+    std::vector<fs::path> tried = {fs::path("sample_configs")};
+    std::error_code ec;
+    fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (!ec) {
+        tried.push_back(exe.parent_path() / "sample_configs");
+        tried.push_back(exe.parent_path().parent_path() / "sample_configs");
+    }
+    for (const auto& d : tried)
+        if (fs::exists(d / "overlapped.json", ec)) return d.lexically_normal().string();
+    std::string list;
+    for (const auto& d : tried) list += (list.empty() ? "" : ", ") + fs::absolute(d).lexically_normal().string();
+    fail("--work-precision: sample_configs/overlapped.json not found (looked in " + list +
+         "); give the folder with --configs DIR");
+}
+
+}  // namespace
+
 // mvr bench --work-precision: error against run time of every integrator (work_precision.h).
 int cmd_work_precision(int argc, char** argv) {
     WpOptions o;
-    bool size_given = false;
+    bool size_given = false, configs_given = false;
     for (int i = 2; i < argc; ++i) {
         std::string a = argv[i];
         auto value = [&]() -> std::string {
@@ -76,6 +100,7 @@ int cmd_work_precision(int argc, char** argv) {
             o.figures_dir = value();
         } else if (a == "--configs") {
             o.configs_dir = value();
+            configs_given = true;
         } else if (a == "--scene") {
             o.only.push_back(value());
         } else if (a == "--no-convergence") {
@@ -90,6 +115,7 @@ int cmd_work_precision(int argc, char** argv) {
         }
     }
     if (o.quick && !size_given) o.width = o.height = 64;
+    if (!configs_given) o.configs_dir = find_sample_configs();
     std::filesystem::create_directories(o.out_dir);
     WpReport r = run_work_precision(o, std::cerr);
     std::vector<std::string> pngs = write_work_precision(r, o);
@@ -124,8 +150,55 @@ std::vector<int> int_list(const std::string& opt, const std::string& v) {
 
 }  // namespace
 
+// mvr bench --scene SCENE: mvr against VTK on a scene config (scene_bench.h).
+int cmd_scene_bench(int argc, char** argv) {
+    SceneBenchOptions o;
+    bool scene_given = false;
+    for (int i = 2; i < argc; ++i) {
+        std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) fail(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--scene") {
+            o.scene = value();
+            scene_given = true;
+        } else if (a == "--size") {
+            cli::parse_size(value(), "--size", &o.width, &o.height, 8);
+        } else if (a == "--frames") {
+            o.frames = int_list(a, value()).at(0);
+            if (o.frames < 1) fail("--frames must be at least 1");
+        } else if (a == "--rounds") {
+            o.rounds = int_list(a, value()).at(0);
+            if (o.rounds < 1) fail("--rounds must be at least 1");
+        } else if (a == "--refine") {
+            o.reference_refine = int_list(a, value()).at(0);
+            if (o.reference_refine < 1) fail("--refine must be at least 1");
+        } else if (a == "--out") {
+            o.out_dir = value();
+        } else if (a == "--backends") {
+            std::stringstream ss(value());
+            std::string b;
+            while (std::getline(ss, b, ',')) {
+                if (b != "mvr-cpu" && b != "mvr-gl" && b != "vtk-multivolume" && b != "vtk-labelmap")
+                    fail("--backends: unknown backend '" + b + "' (mvr-cpu, mvr-gl, vtk-multivolume, vtk-labelmap)");
+                o.backends.push_back(b);
+            }
+        } else {
+            fail("unknown option " + a +
+                 " for --scene (--size WxH, --frames N, --rounds N, --refine N, --backends LIST, --out DIR)");
+        }
+    }
+    if (!scene_given) fail("--scene needs a value");
+    SceneBenchReport r = run_scene_bench(o, std::cerr);
+    write_scene_bench(r, o);
+    std::fputs(r.table().c_str(), stdout);
+    return 0;
+}
+
 int cmd_bench(int argc, char** argv) {
     for (int i = 2; i < argc; ++i) {
+        if (std::string(argv[i]) == "--scene") return cmd_scene_bench(argc, argv);
         if (std::string(argv[i]) == "--error-vs-time") return cmd_error_vs_time(argc, argv);
         if (std::string(argv[i]) == "--work-precision") return cmd_work_precision(argc, argv);
     }

@@ -5,6 +5,7 @@
 //   mvr phantom -o PATH [--size N]                       write the phantom in any format
 // Errors go to stderr with a non-zero exit code.
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -15,6 +16,7 @@
 
 #include "loaders/dicom/dicom.h"
 #include "loaders/image_io.h"
+#include "loaders/labels/labels.h"
 #include "loaders/phantom/phantom.h"
 #include "plugin/base/error.h"
 #include "plugin/vtk/gl/gl_renderer.h"
@@ -37,20 +39,50 @@ namespace {
 const char* kUsage =
     "usage:\n"
     "  mvr render [SCENE] -o OUT.png [--size WxH] [--overlap sequential|weighted|extinction]\n"
+    "             [--view anterior|posterior|left|right|superior|inferior]\n"
     "             [--sample-distance MM] [--subspace K] [--sample-array] [--threads N] [--reference]\n"
     "             [--stats] [--backend cpu|gl|auto]\n"
     "             [--integrator exponential|preintegrated|trapezoid|adaptive] [--tolerance E]\n"
-    "  mvr plan [SCENE] [--size WxH] [--backend cpu|gl|auto]\n"
+    "  mvr render --ct CT [--labels LABELS] [--label-names FILE|totalsegmentator] -o OUT.png\n"
+    "             [--view V] [--save-scene SCENE.json] [--force] [any option above]\n"
+    "                  no config: the labels grouped into muscle, bone, organs, ... by\n"
+    "                  data/label_groups.tsv; --save-scene writes the config that reproduces it\n"
+    "  mvr plan [SCENE | --ct CT --labels LABELS ...] [--size WxH] [--backend cpu|gl|auto]\n"
     "  mvr info FILE | phantom [--size N]\n"
-    "  mvr phantom -o PATH [--size N] [--no-noise] [--force]\n"
+    "  mvr phantom -o PATH [--size N] [--no-noise] [--force] [--masks]\n"
+    "                  --masks: also PATH's name + _segmentations/, one NIfTI mask per label\n"
+    "                  named by class (TotalSegmentator's folder layout)\n"
     "  mvr bench [--quick] [--out DIR] [--frames N] [--size WxH] [--no-vtk]\n"
     "            [--backends B,..] [--cubes N,..] [--gaps G,..] [--ks K,..|none] [--sample-array]\n"
     "  mvr bench --error-vs-time SCENE [--out DIR] [--size WxH]\n"
+    "  mvr bench --work-precision [--quick] [--out DIR] [--figures DIR] [--size WxH]\n"
+    "            [--scene NAME] [--configs DIR] [--no-convergence]\n"
     "  mvr check [--quick] [--case NAME] [--gl] [--no-convergence]\n"
     "                  the stability suite (stiff and extreme cases) and the convergence orders\n"
     "SCENE is a JSON scene config (see sample_configs/) or \"default\" (the embedded pelvis\n"
     "phantom, also what you get without SCENE). PATH's extension picks the format: .nii,\n"
     ".nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, .seg.nrrd (labels), or a folder for PNG slices.\n";
+
+// The usage lines of one command ("mvr CMD ..." and the indented lines that follow), and
+// the closing paragraph; "" for an unknown command.
+std::string command_usage(const std::string& cmd) {
+    std::string out, line, tail;
+    bool mine = false, in_tail = false;
+    for (const char* p = kUsage; *p; ++p) {
+        line += *p;
+        if (*p != '\n') continue;
+        if (line.rfind("  mvr ", 0) == 0) {
+            mine = line.rfind("  mvr " + cmd + " ", 0) == 0 || line == "  mvr " + cmd + "\n";
+        } else if (line.rfind("  ", 0) != 0 && line != "usage:\n") {
+            in_tail = true;
+            mine = false;
+        }
+        if (mine) out += line;
+        if (in_tail) tail += line;
+        line.clear();
+    }
+    return out.empty() ? "" : "usage:\n" + out + tail;
+}
 
 struct Args {
     std::string command;
@@ -70,9 +102,10 @@ struct Args {
 Args parse_args(int argc, char** argv) {
     static const std::vector<std::string> with_value = {
         "-o", "--size", "--overlap", "--sample-distance", "--subspace", "--threads", "--backend",
-        "--integrator", "--tolerance"};
+        "--integrator", "--tolerance", "--ct", "--labels", "--label-names", "--view",
+        "--save-scene"};
     static const std::vector<std::string> flags = {"--reference", "--stats", "--force",
-                                                   "--no-noise", "--sample-array", "--help", "-h"};
+                                                   "--no-noise", "--sample-array", "--help", "-h", "--masks"};
     Args a;
     if (argc < 2) return a;
     a.command = argv[1];
@@ -144,8 +177,68 @@ std::string scene_arg(const Args& a) {
     return a.positional.empty() ? "default" : a.positional[0];
 }
 
+// SCENE, or --ct/--labels/--label-names (no config); --view for either.
+SceneDesc scene_desc(const Args& a) {
+    SceneDesc d;
+    const std::string* ct = a.opt("--ct");
+    if (ct) {
+        if (!a.positional.empty()) fail("give a SCENE or --ct, not both");
+        const std::string* l = a.opt("--labels");
+        const std::string* n = a.opt("--label-names");
+        d = scene_from_files(*ct, l ? *l : "", n ? *n : "");
+    } else {
+        for (const char* o : {"--labels", "--label-names"})
+            if (a.opt(o)) fail(std::string(o) + " needs --ct (or put it in the scene config)");
+        d = load_scene_desc(scene_arg(a));
+    }
+    if (const auto* v = a.opt("--view")) {
+        if (!is_standard_view(*v))
+            fail("--view must be anterior, posterior, left, right, superior or inferior, got \"" + *v + "\"");
+        d.camera.view = *v;
+        d.camera.explicit_pose = false;
+    }
+    return d;
+}
+
+// The "render" object of --save-scene: the render options given on the command line, as the
+// config spells them.
+std::string render_json_of(const Args& a) {
+    std::string s;
+    auto add = [&](const std::string& kv) { s += (s.empty() ? "" : ", ") + kv; };
+    if (const auto* v = a.opt("--size")) {
+        int w = 0, h = 0;
+        cli::parse_size(*v, "--size", &w, &h);
+        add("\"size\": [" + std::to_string(w) + ", " + std::to_string(h) + "]");
+    }
+    if (const auto* v = a.opt("--overlap")) add("\"overlap\": \"" + *v + "\"");
+    if (const auto* v = a.opt("--sample-distance")) add("\"sample_distance\": " + *v);
+    if (const auto* v = a.opt("--subspace")) add("\"subspace_length\": " + *v);
+    if (a.flag("--sample-array")) add("\"sample_array\": true");
+    if (const auto* v = a.opt("--integrator")) add("\"integrator\": \"" + *v + "\"");
+    if (const auto* v = a.opt("--tolerance")) add("\"tolerance\": " + *v);
+    if (const auto* v = a.opt("--backend")) add("\"backend\": \"" + *v + "\"");
+    return s.empty() ? "" : "{" + s + "}";
+}
+
+// Writes `text` to `path` through a temporary file and a rename: all or nothing. An existing
+// file is replaced only with --force.
+void write_file_atomically(const std::string& path, const std::string& text, bool force) {
+    if (fs::exists(path) && !force) fail(path + ": exists; not overwriting it (use --force)");
+    std::string tmp = path + ".tmp";
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) fail(path + ": cannot write (" + std::strerror(errno) + ")");
+    bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    ok = std::fclose(f) == 0 && ok;
+    std::error_code ec;
+    if (ok) fs::rename(tmp, path, ec);
+    if (!ok || ec) {
+        fs::remove(tmp, ec);
+        fail(path + ": write failed");
+    }
+}
+
 Scene load(const Args& a, ProgressBar& bar) {
-    SceneDesc d = load_scene_desc(scene_arg(a));
+    SceneDesc d = scene_desc(a);
     apply_render_options(a, d);
     Scene s = build_scene(d, [&](const std::string& st, double f) { bar.update(st, f); });
     bar.finish();
@@ -162,6 +255,13 @@ int cmd_render(const Args& a) {
     if (!out) fail("mvr render needs -o OUT.png");
     if (fs::exists(*out) && fs::path(*out).extension() != ".png")
         fail(*out + ": exists and is not a .png; not overwriting it");
+    const std::string* save = a.opt("--save-scene");
+    if (save && !a.opt("--ct")) fail("--save-scene writes the config of a --ct render (a SCENE is its own config)");
+    if (save && a.flag("--reference"))
+        fail("--save-scene: a config cannot ask for --reference; render without it, or drop --save-scene");
+    // Checked before the (long) render; written after it succeeded.
+    if (save && fs::exists(*save) && !a.flag("--force"))
+        fail(*save + ": exists; not overwriting it (use --force)");
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     Scene s = load(a, bar);
     if (s.plan.volumes.empty())
@@ -198,6 +298,11 @@ int cmd_render(const Args& a) {
     write_png(im, s.desc.background.data(), *out);
     std::printf("wrote %s (%dx%d)\n", fs::absolute(*out).lexically_normal().c_str(), im.width,
                 im.height);
+    if (save) {
+        write_file_atomically(*save, scene_files_json(s.desc, render_json_of(a)), a.flag("--force"));
+        std::printf("wrote %s (renders the same with: mvr render %s -o OUT.png)\n",
+                    fs::absolute(*save).lexically_normal().c_str(), save->c_str());
+    }
     if (a.flag("--stats") && !a.flag("--reference")) {
         std::printf("backend: %s (%s)\n", used.c_str(), reason.c_str());
         std::printf("%s\n", used == "gl" ? gl_stats.c_str() : stats.str().c_str());
@@ -253,8 +358,12 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
     std::printf("scalar range: [%g, %g]%s\n", lo, hi,
                 nans ? (" (" + std::to_string(nans) + " NaN voxels)").c_str() : "");
     for (const auto& n : notes) std::printf("note: %s\n", n.c_str());
-    // Integer images with few distinct values are listed as label maps.
-    if (scalar_is_integer(g.type)) {
+    // Integer images with few distinct values are listed as label maps; rescaled values
+    // (Enhanced CT, slope or intercept) are intensities, never labels.
+    const bool rescaled = g.rescale_slope != 1.0 || g.rescale_intercept != 0.0;
+    if (scalar_is_integer(g.type) && rescaled) {
+        std::printf("labels: none (the values are rescaled intensities, not a label map)\n");
+    } else if (scalar_is_integer(g.type)) {
         std::map<int64_t, size_t> hist;
         bool many = false;
         for (size_t v = 0; v < g.voxel_count() && !many; ++v) {
@@ -268,8 +377,10 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
             std::printf("labels (%zu values):\n", hist.size());
             for (const auto& kv : hist) {
                 auto it = by_value.find(static_cast<int>(kv.first));
-                std::printf("  %6lld %12zu voxels  %s\n", static_cast<long long>(kv.first), kv.second,
-                            it != by_value.end() ? it->second->name.c_str() : "");
+                std::string group;  // what "tissues": "auto" would do with it
+                if (kv.first != 0 && it != by_value.end()) group = "  -> " + group_label(*it->second).group;
+                std::printf("  %6lld %12zu voxels  %s%s\n", static_cast<long long>(kv.first), kv.second,
+                            it != by_value.end() ? it->second->name.c_str() : "", group.c_str());
             }
         } else {
             std::printf("labels: more than 256 distinct values; not a label map\n");
@@ -278,8 +389,9 @@ void print_info(const Grid& g, const std::string& name, const std::vector<LabelI
     if (!segments.empty()) {
         std::printf("segments (%zu):\n", segments.size());
         for (const auto& s : segments)
-            std::printf("  %3d %-30s colour %.3f %.3f %.3f\n", s.value, s.name.c_str(), s.color[0],
-                        s.color[1], s.color[2]);
+            std::printf("  %3d %-30s colour %.3f %.3f %.3f%s\n", s.value, s.name.c_str(), s.color[0],
+                        s.color[1], s.color[2],
+                        s.code.empty() ? "" : ("  code " + s.code + " (" + s.code_meaning + ")").c_str());
     }
 }
 
@@ -296,7 +408,11 @@ int cmd_info(const Args& a) {
         return 0;
     }
     // DICOM: the series (or SEG segments) found and what could not be read, then the load.
-    if (format_from_path(f) == ImageFormat::Dicom) std::printf("%s\n", dicom::describe(f).c_str());
+    // A file that cannot even be scanned ("DICOM: <why>") is reported once, by the load below.
+    if (format_from_path(f) == ImageFormat::Dicom) {
+        std::string d = dicom::describe(f);
+        if (d.rfind("DICOM: ", 0) != 0) std::printf("%s\n", d.c_str());
+    }
     ProgressBar bar(ProgressBar::stderr_is_terminal());
     LoadOptions lo;
     lo.progress = [&](double x) { bar.update("load", x); };
@@ -318,17 +434,8 @@ std::pair<std::string, std::string> split_extension(const std::string& path) {
 
 void write_label_descriptions(const std::vector<LabelInfo>& labels, const std::string& path,
                               bool force) {
-    std::string text = "# ITK-SNAP Label Description File, written by mvr\n"
-                       "# IDX   -R-  -G-  -B-  -A--  VIS MSH  LABEL\n"
-                       "    0     0    0    0     0  0  0    \"Clear Label\"\n";
-    for (const auto& l : labels) {
-        char line[256];
-        std::snprintf(line, sizeof line, "%5d %5d %4d %4d %5.2f  1  1    \"%s\"\n", l.value,
-                      static_cast<int>(std::lround(l.color[0] * 255)),
-                      static_cast<int>(std::lround(l.color[1] * 255)),
-                      static_cast<int>(std::lround(l.color[2] * 255)), l.opacity, l.name.c_str());
-        text += line;
-    }
+    // Label 0 is the Clear Label, once (the phantom's table has a "background" 0 too).
+    std::string text = itksnap_label_text(labels);
     if (fs::exists(path) && !force) {
         // The same labels written again (another format of the phantom): nothing is lost.
         FILE* f = std::fopen(path.c_str(), "rb");
@@ -377,12 +484,27 @@ int cmd_phantom(const Args& a) {
         lab_path = base + "_labels" + ext;
         desc_path = base + "_labels.txt";
     }
+    // The folder of -o is made when missing (mvr phantom -o /tmp/new/ct.nii.gz).
+    if (fs::path(ct_path).has_parent_path()) fs::create_directories(fs::path(ct_path).parent_path());
     Phantom p = make_pelvis_phantom(po);
     if (ext == ".seg.nrrd") lab_opt.segments = p.labels_info;
     save_image(p.ct, ct_path, ct_opt, force);
     save_image(p.labels, lab_path, lab_opt, force);
     write_label_descriptions(p.labels_info, desc_path, force);
     std::printf("wrote %s\nwrote %s\nwrote %s\n", ct_path.c_str(), lab_path.c_str(), desc_path.c_str());
+    if (a.flag("--masks")) {
+        // TotalSegmentator's default output: a folder with one 0/1 mask per class.
+        std::string dir = (ext.empty() ? (fs::path(*out) / "segmentations").string() : base + "_segmentations");
+        fs::create_directories(dir);
+        for (const auto& l : p.labels_info) {
+            if (l.value == 0) continue;
+            Grid m = p.labels;
+            m.allocate();
+            for (size_t v = 0; v < m.voxel_count(); ++v) m.set_stored(v, p.labels.stored(v) == l.value ? 1 : 0);
+            save_image(m, dir + "/" + l.name + ".nii.gz", {}, force);
+        }
+        std::printf("wrote %s/ (%zu masks)\n", dir.c_str(), p.labels_info.size() - 1);
+    }
     if (ext.empty())
         std::printf("(PNG slices store HU + 1024: read them with \"rescale_intercept\": -1024)\n");
     return 0;
@@ -392,11 +514,20 @@ int cmd_phantom(const Args& a) {
 
 int main(int argc, char** argv) {
     try {
+        // --help / -h after any command: that command's usage.
+        if (argc >= 3)
+            for (int i = 2; i < argc; ++i)
+                if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+                    std::string u = command_usage(argv[1]);
+                    if (u.empty()) break;  // unknown command: reported below
+                    std::fputs(u.c_str(), stdout);
+                    return 0;
+                }
         if (argc >= 2 && std::string(argv[1]) == "bench") return cmd_bench(argc, argv);
         if (argc >= 2 && std::string(argv[1]) == "check") return cmd_check(argc, argv);
         Args a = parse_args(argc, argv);
         if (a.command.empty() || a.command == "help" || a.command == "--help" ||
-            a.command == "-h" || a.flag("--help") || a.flag("-h")) {
+            a.command == "-h") {
             std::fputs(kUsage, a.command.empty() ? stderr : stdout);
             return a.command.empty() ? 2 : 0;
         }
