@@ -10,7 +10,6 @@
 #include <vtkOpenGLQuadHelper.h>
 #include <vtkOpenGLRenderWindow.h>
 #include <vtkOpenGLShaderCache.h>
-#include <vtkOpenGLState.h>
 #include <vtkRenderer.h>
 #include <vtkShaderProgram.h>
 #include <vtkTextureObject.h>
@@ -557,16 +556,7 @@ void vtkMvrSubspaceMapper::DrawImage(vtkRenderer* ren, const float* rgba, int w,
     if (!in.quad->Program || !in.quad->Program->GetCompiled())
         throw mvr::Error("could not compile the image-drawing shader");
 
-    vtkOpenGLState* gs = win->GetState();
-    vtkOpenGLState::ScopedglEnableDisable blend(gs, GL_BLEND);
-    vtkOpenGLState::ScopedglEnableDisable depth(gs, GL_DEPTH_TEST);
-    vtkOpenGLState::ScopedglBlendFuncSeparate func(gs);
-    vtkOpenGLState::ScopedglDepthMask mask(gs);
-    gs->vtkglEnable(GL_BLEND);
-    gs->vtkglDisable(GL_DEPTH_TEST);
-    gs->vtkglDepthMask(GL_FALSE);
-    // Premultiplied colour over what is in the framebuffer.
-    gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    const mvr::gl::PremultipliedOver over(win);  // premultiplied colour over the framebuffer
     in.texture->Activate();
     in.quad->Program->SetUniformi("mvrImage", in.texture->GetTextureUnit());
     in.quad->Render();

@@ -245,16 +245,7 @@ void GlRenderer::Impl::set_uniforms(vtkShaderProgram* prog, const std::vector<in
 void GlRenderer::Impl::draw_passes(const std::vector<Pass>& passes, const std::vector<float>& verts,
                                    const ViewFrame& f, const GlView& view, const Bindings& b,
                                    float ndc[16]) {
-    vtkOpenGLState* gs = context->GetState();
-    vtkOpenGLState::ScopedglEnableDisable blend(gs, GL_BLEND);
-    vtkOpenGLState::ScopedglEnableDisable depth_test(gs, GL_DEPTH_TEST);
-    vtkOpenGLState::ScopedglBlendFuncSeparate func(gs);
-    vtkOpenGLState::ScopedglDepthMask mask(gs);
-    gs->vtkglEnable(GL_BLEND);
-    gs->vtkglDisable(GL_DEPTH_TEST);
-    gs->vtkglDepthMask(GL_FALSE);
-    // Premultiplied colour over what is in the framebuffer: C + (1 - A) dst.
-    gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    const PremultipliedOver over(context);
     if (!verts.empty()) {
         if (!footprint_vbo) {
             footprint_vbo = vtkSmartPointer<vtkOpenGLBufferObject>::New();
@@ -288,6 +279,18 @@ void GlRenderer::Impl::draw_passes(const std::vector<Pass>& passes, const std::v
             pr.footprint_vao->Release();
         }
     }
+}
+
+PremultipliedOver::PremultipliedOver(vtkOpenGLRenderWindow* win)
+    : blend_(win->GetState(), GL_BLEND),
+      depth_test_(win->GetState(), GL_DEPTH_TEST),
+      func_(win->GetState()),
+      mask_(win->GetState()) {
+    vtkOpenGLState* gs = win->GetState();
+    gs->vtkglEnable(GL_BLEND);
+    gs->vtkglDisable(GL_DEPTH_TEST);
+    gs->vtkglDepthMask(GL_FALSE);
+    gs->vtkglBlendFuncSeparate(GL_ONE, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
 }
 
 void GlRenderer::draw(const GlView& view) {

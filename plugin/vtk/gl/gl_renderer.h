@@ -16,6 +16,8 @@
 // are mvr::Error exceptions; the caller (the mapper) reports them and draws nothing.
 #pragma once
 
+#include <vtkOpenGLState.h>
+
 #include <memory>
 #include <string>
 #include <vector>
@@ -66,6 +68,19 @@ struct GlCounters {
 // The integrators the GL programs implement: exponential and pre-integrated segments. The
 // CLI and the mapper render the others (trapezoid, adaptive) on the CPU; prepare() refuses them.
 bool supports_integrator(Integrator i);
+
+// The window's GL state for drawing premultiplied colour over what the framebuffer holds
+// (C + (1 - A) dst) with no depth test and no depth writes, for as long as it lives; the state
+// before comes back when it goes. Both the volumes' draw and the mapper's image use it.
+class PremultipliedOver {
+  public:
+    explicit PremultipliedOver(vtkOpenGLRenderWindow* win);
+
+  private:
+    vtkOpenGLState::ScopedglEnableDisable blend_, depth_test_;
+    vtkOpenGLState::ScopedglBlendFuncSeparate func_;
+    vtkOpenGLState::ScopedglDepthMask mask_;
+};
 
 class GlRenderer {
   public:
