@@ -189,7 +189,7 @@ void Tracer::march(float out[4]) {
     write_pixel(acc, out);
 }
 
-bool Tracer::add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds) {
+inline bool Tracer::add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds) {
     const VolumeSetup& v = *a.v;
     const double t0 = a.iv.t_in, t1 = a.iv.t_out;
     // Brick coordinates along the ray: b(t) = (o + t d - crop_lo) / B.

@@ -132,12 +132,16 @@ struct alignas(128) Tracer {
 
     // Walks the ray through the volume's bricks (a 3D DDA in brick units) and adds one piece
     // per stretch of visible bricks, as sample ranges. False when no brick on the ray is visible.
-    bool add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds);
+    // Inline, defined in tracer.cpp beside its one caller add_piece: a call out of line made
+    // the default scene's frame 5% slower (the walk is a fifth of it).
+    inline bool add_visible_pieces(const Active& a, Vec3 o, Vec3 d, double ds);
 
     // The run of volume a's samples ka..kb, written into slots from s0 on.
     static Run make_run(const Active& a, int64_t ka, int64_t kb, int64_t s0);
 
     // ---- Packets of rays ----------------------------------------------------------------------
+    // (The helpers declared inline below are defined in tracer_packets.cpp, where all their
+    // callers are: out of line they cost about 1% of a frame.)
     kernel::Packet packet;
     float* lane_out[kernel::kMaxPacket] = {};
     // The packet's sample range (32-bit lane indices); empty while it has no lane.
@@ -153,19 +157,19 @@ struct alignas(128) Tracer {
 
     // The packet's index of piece a's volume (added when new), and the volume's ray on lane l
     // (once: pieces of one volume share its ray).
-    int add_lane_volume(const Active& a, int l);
+    inline int add_lane_volume(const Active& a, int l);
 
     // Index of volume v in the packet, or -1: looked up by v's place in vs (a search of the
     // packet's volumes per lane was a tenth of this loop's time at two cubes 50% overlapping).
     LineVector<int> in_packet;  // per volume of vs: its index in the packet, or -1
     int packet_volume(const VolumeSetup* v) const { return in_packet[static_cast<size_t>(v - vs_->data())]; }
-    int add_packet_volume(const VolumeSetup* v);
+    inline int add_packet_volume(const VolumeSetup* v);
 
     // Whether the packet can take a lane with its samples in [lo, hi] (the packet's range
     // included) and nvols volumes in all: 32-bit lane indices, a 32-bit set of volumes. When
     // it can, the packet's range becomes [lo, hi] (and with its first lane, its sample origin:
     // every index of a packet that fits lies in [0, 2 kPacketSpan) from there).
-    bool fits(int64_t lo, int64_t hi, size_t nvols);
+    inline bool fits(int64_t lo, int64_t hi, size_t nvols);
 
     // Traces the packet's lanes and writes their pixels and statistics.
     void finish_packet();
@@ -194,14 +198,14 @@ struct alignas(128) Tracer {
     // Lane l of the block, whose ray meets volume v alone (box B), into the queue; the queue is
     // traced first when it is full or holds another volume's rays, or when the ray's samples
     // lie too far from its others for 32-bit indices.
-    void queue_lane(const VolumeSetup* v, const kernel::BoxRays& B, int l);
+    inline void queue_lane(const VolumeSetup* v, const kernel::BoxRays& B, int l);
 
     // Traces the queue's rays and writes their pixels and statistics.
     void flush_queue();
 
     // The stretches of a lane with one or two pieces (samples kb[i]..ke[i] of the volumes in
     // bits[i], kb[0] <= kb[1]), and the lane closed with its pixel out.
-    void end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out);
+    inline void end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out);
 
     // |fwd + nx right' + ny up'| in world space (right' and up' carry half_w and half_h).
     double worldlen(double nx, double ny) const {

@@ -62,7 +62,7 @@ bool Tracer::add_lane(float out[4]) {
     return true;
 }
 
-int Tracer::add_lane_volume(const Active& a, int l) {
+inline int Tracer::add_lane_volume(const Active& a, int l) {
     int vol = packet_volume(a.v);
     if (vol < 0) vol = add_packet_volume(a.v);
     if (packet.lane_vols[l] & (uint32_t{1} << vol)) return vol;
@@ -72,13 +72,13 @@ int Tracer::add_lane_volume(const Active& a, int l) {
     return vol;
 }
 
-int Tracer::add_packet_volume(const VolumeSetup* v) {
+inline int Tracer::add_packet_volume(const VolumeSetup* v) {
     const int j = packet.add_volume(v);
     in_packet[static_cast<size_t>(v - vs_->data())] = j;
     return j;
 }
 
-bool Tracer::fits(int64_t lo, int64_t hi, size_t nvols) {
+inline bool Tracer::fits(int64_t lo, int64_t hi, size_t nvols) {
     if (hi - lo >= kernel::kPacketSpan || nvols > static_cast<size_t>(kernel::kMaxPacketVolumes)) return false;
     if (packet.lanes == 0) packet.base = lo - kernel::kPacketSpan;
     packet_lo = lo;
@@ -189,7 +189,7 @@ bool Tracer::simple_lane(const std::vector<int>& cand, int l) {
     return true;
 }
 
-void Tracer::queue_lane(const VolumeSetup* v, const kernel::BoxRays& B, int l) {
+inline void Tracer::queue_lane(const VolumeSetup* v, const kernel::BoxRays& B, int l) {
     const int64_t kb = static_cast<int64_t>(B.kb[l]), ke = static_cast<int64_t>(B.ke[l]);
     if (queue.n > 0 && (queue.n == kernel::RayQueue::kCap || queue.vol != v ||
                         std::max(queue_hi, ke) - std::min(queue_lo, kb) >= kernel::kPacketSpan))
@@ -239,7 +239,7 @@ void Tracer::flush_queue() {
     q.clear();
 }
 
-void Tracer::end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out) {
+inline void Tracer::end_lane(int nh, const int64_t kb[2], const int64_t ke[2], const uint32_t bits[2], float* out) {
     auto& sv = packet.stretches;
     // Field by field (a braced temporary was copied through the stack with a stalled
     // store-to-load forward, 3% of a frame).
