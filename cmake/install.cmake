@@ -32,7 +32,8 @@ install(TARGETS ${MVR_PACKAGE_LIBS} EXPORT mvrTargets
 install(TARGETS mvr RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 foreach(dir plugin/base plugin/core plugin/vtk transfer_functions)  # plugin/vtk with gl/
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${dir}/ DESTINATION ${MVR_INSTALL_INCLUDEDIR}/${dir}
-          FILES_MATCHING PATTERN "*.h" PATTERN "examples" EXCLUDE PATTERN "shaders" EXCLUDE)
+          FILES_MATCHING PATTERN "*.h" PATTERN "*_internal.h" EXCLUDE PATTERN "*_impl.h" EXCLUDE
+          PATTERN "examples" EXCLUDE PATTERN "shaders" EXCLUDE)
 endforeach()
 install(EXPORT mvrTargets NAMESPACE mvr:: DESTINATION ${MVR_INSTALL_CMAKEDIR})
 
