@@ -245,4 +245,10 @@ SegmentOptics preintegrated_segment(const PreintegrationTable& t, double sf, dou
     return out;
 }
 
+std::string preintegration_table_key(const std::string& tf_key, double length, int n) {
+    std::string key = tf_key + "|pre";
+    for (double x : {length, static_cast<double>(n)}) key.append(reinterpret_cast<const char*>(&x), sizeof x);
+    return key;
+}
+
 }  // namespace mvr

@@ -14,6 +14,7 @@
 // uploads `e` as an RGBA float texture and does the same split in the shader.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "transfer_functions/transfer_function.h"
@@ -47,6 +48,9 @@ struct PreintegrationTable {
 // Builds the table for segments of `length` (> 0). n >= 2 entries per axis (1 when the TF has
 // a single point). Every entry is finite: an opacity of 1 gives tau_max.
 PreintegrationTable build_preintegration_table(const TransferFunction& tf, double length, int n = 256);
+// What build_preintegration_table(tf, length, n) depends on, as one cache key for the CPU and
+// GL backends (`tf_key` is tf.cache_key()).
+std::string preintegration_table_key(const std::string& tf_key, double length, int n);
 
 // One segment: effective colour (r, g, b in [0, 1]) and optical depth (>= 0, finite).
 struct SegmentOptics {

@@ -42,14 +42,15 @@ std::string table_key(const std::string& tf_key, std::initializer_list<double> e
 
 std::shared_ptr<const Lut> cached_lut(const TransferFunction& tf, const std::string& tf_key, const Grid& g,
                                       double ds, int n, bool premultiplied) {
+    // The sampled table's key, and the CPU's own layout choice.
     const std::string key =
-        table_key(tf_key, {ds, double(n), g.rescale_slope, g.rescale_intercept, premultiplied ? 1.0 : 0.0});
+        tf_table_key(tf_key, g.rescale_slope, g.rescale_intercept, ds, n) + (premultiplied ? "+pm" : "");
     return runtime().luts.get(key, [&] { return std::make_shared<const Lut>(build_lut(tf, g, ds, n, premultiplied)); });
 }
 
 std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferFunction& tf,
                                                                  const std::string& tf_key, double ds, int n) {
-    const std::string key = table_key(tf_key, {ds, double(n)});
+    const std::string key = preintegration_table_key(tf_key, ds, n);
     return runtime().preintegration.get(
         key, [&] { return std::make_shared<const PreintegrationTable>(build_preintegration_table(tf, ds, n)); });
 }

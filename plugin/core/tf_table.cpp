@@ -227,4 +227,11 @@ double masked_depth(double tau, double m, double len, double u) {
     return -std::log1p(-a) * len / u;
 }
 
+std::string tf_table_key(const std::string& tf_key, double slope, double intercept, double ds, int n) {
+    std::string key = tf_key;
+    for (double x : {slope, intercept, ds, static_cast<double>(n)})
+        key.append(reinterpret_cast<const char*>(&x), sizeof x);
+    return key;
+}
+
 }  // namespace mvr

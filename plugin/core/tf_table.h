@@ -17,6 +17,8 @@
 // step into an opaque stretch still comes out opaque.
 #pragma once
 
+#include <string>
+
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -90,6 +92,11 @@ struct TfTable {
 // Samples `tf` for steps of ds (> 0) on n >= 1 nodes, stored scalars rescaled by slope and
 // intercept. Every backend's table comes from here.
 TfTable sample_tf_table(const TransferFunction& tf, double slope, double intercept, double ds, int n);
+
+// What sample_tf_table(tf, slope, intercept, ds, n) depends on, as one cache key for every
+// backend that lays the table out (the CPU's Lut, GL's texture rows): `tf_key` is
+// tf.cache_key(). Equal keys give equal tables.
+std::string tf_table_key(const std::string& tf_key, double slope, double intercept, double ds, int n);
 
 // A stiff sample's segment from stored scalar sf to sb (linear in between) of length len: its
 // part in front of an opaque stretch with the optical depth exact from P and the

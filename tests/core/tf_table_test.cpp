@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "plugin/core/tf_table.h"
+#include "transfer_functions/preintegration.h"
 
 using namespace mvr;
 
@@ -96,4 +97,28 @@ TEST(TfTable, MaskScalesTheMeanOpacity) {
     const double a = (1 - std::exp(-tau * u / len)) * m;
     EXPECT_NEAR(masked_depth(tau, m, len, u), -std::log(1 - a) * len / u, 1e-12);
     EXPECT_TRUE(std::isfinite(masked_depth(kOpaqueDepth, 0.999, len, u)));
+}
+
+// One key for the sampled table, whoever lays it out (the CPU's Lut, GL's rows): every input
+// of sample_tf_table changes it, equal inputs give equal keys; the same for pre-integration.
+TEST(TfTable, OneKeyForEveryInputOfTheTable) {
+    TransferFunction tf;
+    tf.color = {{0, 1, 0, 0}, {100, 0, 0, 1}};
+    tf.opacity = {{0, 0}, {100, 0.5}};
+    TransferFunction edited = tf;
+    edited.opacity[1].a = 0.6;
+    const std::string k = tf.cache_key();
+    const std::string base = tf_table_key(k, 1, 0, 0.5, 4096);
+    EXPECT_EQ(base, tf_table_key(tf.cache_key(), 1, 0, 0.5, 4096));
+    EXPECT_NE(base, tf_table_key(edited.cache_key(), 1, 0, 0.5, 4096)) << "the TF";
+    EXPECT_NE(base, tf_table_key(k, 2, 0, 0.5, 4096)) << "the rescale slope";
+    EXPECT_NE(base, tf_table_key(k, 1, -1024, 0.5, 4096)) << "the rescale intercept";
+    EXPECT_NE(base, tf_table_key(k, 1, 0, 0.25, 4096)) << "the step";
+    EXPECT_NE(base, tf_table_key(k, 1, 0, 0.5, 64)) << "the entries";
+    const std::string pre = preintegration_table_key(k, 0.5, 256);
+    EXPECT_EQ(pre, preintegration_table_key(tf.cache_key(), 0.5, 256));
+    EXPECT_NE(pre, preintegration_table_key(edited.cache_key(), 0.5, 256));
+    EXPECT_NE(pre, preintegration_table_key(k, 1.0, 256));
+    EXPECT_NE(pre, preintegration_table_key(k, 0.5, 128));
+    EXPECT_NE(pre, base);
 }

@@ -55,24 +55,19 @@ Table build_table(const TransferFunction& tf, const Grid& g, double ds, int n) {
 
 // Everything a table depends on: a TF edit changes this key, and only the tables are redone.
 uint64_t table_key(const RenderVolume& v, const RenderSettings& st) {
-    Hasher h;
-    const std::string tf = v.tf.cache_key();
-    h.bytes(tf.data(), tf.size());
-    h.num(st.sample_distance);
-    h.num(st.lut_size);
-    h.num(v.grid->rescale_slope);
-    h.num(v.grid->rescale_intercept);
+    Hasher h;  // the core's key of the sampled table (tf_table.h), hashed
+    const std::string key = tf_table_key(v.tf.cache_key(), v.grid->rescale_slope, v.grid->rescale_intercept,
+                                         st.sample_distance, st.lut_size);
+    h.bytes(key.data(), key.size());
     return h.h;
 }
 
 // What a pre-integration table depends on: the TF (not the grid's rescale: the table is over
 // rescaled scalars), the step and the entries per axis.
 uint64_t preintegration_key(const RenderVolume& v, const RenderSettings& st) {
-    Hasher h;
-    const std::string tf = v.tf.cache_key();
-    h.bytes(tf.data(), tf.size());
-    h.num(st.sample_distance);
-    h.num(st.preintegration_size);
+    Hasher h;  // the key the CPU caches the same table by (preintegration.h), hashed
+    const std::string key = preintegration_table_key(v.tf.cache_key(), st.sample_distance, st.preintegration_size);
+    h.bytes(key.data(), key.size());
     return h.h;
 }
 
