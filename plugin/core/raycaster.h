@@ -75,6 +75,20 @@ const Image& render_cpu(FrameBuffer& fb, const std::vector<RenderVolume>& volume
                         RenderStats* stats = nullptr, DepthLimit depth = {},
                         const RenderProgress& progress = {});
 
+// What rendering `v` with `settings` keeps resident on the CPU besides the CT and the mask,
+// in bytes: its transfer-function table as the kernel lays it out, the pre-integration table
+// where the volume is pre-integrated, and the empty-space bricks' ranges and visibility. The
+// tables are the ones a frame uses (built and cached here if they are not yet); the bricks
+// are counted from the crop box. `mvr plan` reports it.
+struct VolumeMemory {
+    size_t table_bytes = 0, preintegration_bytes = 0, brick_bytes = 0;
+    size_t total() const { return table_bytes + preintegration_bytes + brick_bytes; }
+};
+VolumeMemory volume_memory(const RenderVolume& v, const RenderSettings& settings);
+// The same for a scene's volumes together: volumes with equal tables (the parcels of one
+// label, equal transfer functions) share them, counted once.
+VolumeMemory volumes_memory(const std::vector<RenderVolume>& volumes, const RenderSettings& settings);
+
 struct ReferenceSettings {
     int refine = 8;  // ds_ref = settings.sample_distance / refine
     bool early_termination = false;

@@ -1,5 +1,6 @@
 // The kernel's tables of a transfer function, and their caches (tables_internal.h).
 #include <map>
+#include <set>
 
 #include "plugin/core/runtime_internal.h"
 #include "plugin/core/tables_internal.h"
@@ -56,3 +57,45 @@ std::shared_ptr<const PreintegrationTable> cached_preintegration(const TransferF
 }
 
 }  // namespace mvr::detail
+
+namespace mvr {
+
+namespace {
+
+template <typename T>
+size_t bytes_of(const std::vector<T>& v) {
+    return v.size() * sizeof(T);
+}
+
+size_t table_bytes(const TfTable& t) {
+    return bytes_of(t.r) + bytes_of(t.g) + bytes_of(t.b) + bytes_of(t.opacity) + bytes_of(t.alpha) +
+           bytes_of(t.tau) + bytes_of(t.prefix) + bytes_of(t.opaque) + bytes_of(t.qr) + bytes_of(t.qg) +
+           bytes_of(t.qb) + bytes_of(t.next_opaque) + bytes_of(t.prev_opaque);
+}
+
+}  // namespace
+
+VolumeMemory volumes_memory(const std::vector<RenderVolume>& volumes, const RenderSettings& st) {
+    VolumeMemory m;
+    std::set<const void*> counted;  // tables shared by several volumes count once
+    for (const RenderVolume& v : volumes) {
+        const std::string tf_key = v.tf.cache_key();
+        const auto lut = detail::cached_lut(v.tf, tf_key, *v.grid, st.sample_distance, st.lut_size, !v.mask);
+        if (counted.insert(lut.get()).second)
+            m.table_bytes += bytes_of(lut->e) + bytes_of(lut->pm) + table_bytes(lut->table);
+        if (v.preintegrated || st.integrator == Integrator::Preintegrated) {
+            const auto pre = detail::cached_preintegration(v.tf, tf_key, st.sample_distance, st.preintegration_size);
+            if (counted.insert(pre.get()).second) m.preintegration_bytes += bytes_of(pre->e) + bytes_of(pre->prefix_f);
+        }
+        // Per brick of kBrick^3 voxels: its stored range (2 floats), mask maximum and visibility.
+        const auto cs = v.crop.size();
+        size_t bricks = 1;
+        for (int a = 0; a < 3; ++a) bricks *= static_cast<size_t>((cs[a] + kernel::kBrick - 1) / kernel::kBrick);
+        m.brick_bytes += bricks * (2 * sizeof(float) + 2);
+    }
+    return m;
+}
+
+VolumeMemory volume_memory(const RenderVolume& v, const RenderSettings& st) { return volumes_memory({v}, st); }
+
+}  // namespace mvr

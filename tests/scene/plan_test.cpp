@@ -1,6 +1,8 @@
 // The render plan: what is kept, what is left out and why, crop boxes and memory.
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include "plugin/base/error.h"
 #include "tests/test_util.h"
 #include "ui/scene/scene.h"
@@ -94,7 +96,13 @@ TEST(Plan, ManyVolumesStayWithinTwiceTheInput) {
     Scene s = build_scene(parse_scene(tu::source_path("sample_configs/atlas.json")));
     ASSERT_GE(s.plan.volumes.size(), 90u);
     size_t resident = s.plan.ct_bytes + s.plan.mask_bytes + s.plan.table_bytes;
-    EXPECT_GT(s.plan.table_bytes, s.plan.volumes.size() * 4097 * 6 * sizeof(float));  // tables and bricks counted
+    // Tables and bricks counted, each distinct table once (parcels of a label, and labels of
+    // one group's preset, share theirs): the kernel's 6 floats an entry at least.
+    std::set<std::string> distinct;
+    for (const auto& v : s.plan.volumes) distinct.insert(v.tf.cache_key());
+    EXPECT_GT(s.plan.table_bytes, distinct.size() * 4097 * 6 * sizeof(float));
+    EXPECT_LT(s.plan.table_bytes, s.plan.volumes.size() * volume_memory(s.plan.volumes[0], s.plan.settings).total())
+        << "shared tables are counted once";
     EXPECT_LE(resident, 2 * (s.plan.ct_bytes + s.plan.label_bytes));
     RenderStats st;
     RenderSettings rs = s.plan.settings;

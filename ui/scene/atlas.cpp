@@ -142,7 +142,6 @@ void split_into_parcels(RenderPlan& plan, int parcels) {
     plan.mask_bytes = 0;
     for (const auto& e : entries)
         if (e.kept) plan.mask_bytes += e.mask_bytes;
-    plan.table_bytes = plan.table_bytes / std::max<size_t>(1, vi) * volumes.size();
     plan.volumes = std::move(volumes);
     plan.entries = std::move(entries);
 }

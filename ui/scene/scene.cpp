@@ -12,7 +12,6 @@
 #include "loaders/tissue_split.h"
 #include "plugin/base/error.h"
 #include "plugin/base/json.h"
-#include "plugin/core/kernel.h"
 #include "transfer_functions/presets.h"
 #include "transfer_functions/tf_io.h"
 #include "ui/scene/atlas.h"
@@ -775,21 +774,6 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
                 e.kept = true;
                 e.mask_bytes = v.mask ? v.mask->size() : 0;
                 plan.mask_bytes += e.mask_bytes;
-                // Per table entry (kernel::Lut): colour, opacities and depth (6 floats), and
-                // premultiplied for the packets (4) when the volume has no mask; one entry more
-                // as padding.
-                plan.table_bytes += static_cast<size_t>(plan.settings.lut_size + 1) * (v.mask ? 6 : 10) * sizeof(float);
-                // The empty-space bricks of its crop box (kernel::kBrick^3 voxels each): their
-                // scalar range (2 floats), mask maximum and visibility (a byte each).
-                const auto cs = v.crop.size();
-                size_t bricks = 1;
-                for (int a = 0; a < 3; ++a) bricks *= static_cast<size_t>((cs[a] + kernel::kBrick - 1) / kernel::kBrick);
-                plan.table_bytes += bricks * (2 * sizeof(float) + 2);
-                if (v.preintegrated || plan.settings.integrator == Integrator::Preintegrated) {
-                    // The n x n colour/depth table and the 2^16-cell prefix integral.
-                    const size_t n = static_cast<size_t>(plan.settings.preintegration_size);
-                    plan.table_bytes += n * n * 4 * sizeof(float) + 65537u * 4 * sizeof(float);
-                }
                 plan.volumes.push_back(v);
             }
             if (!v.crop.empty()) v.world_bounds(&e.world_lo, &e.world_hi);
@@ -816,6 +800,10 @@ Scene build_scene(const SceneDesc& desc, const LoadProgress& progress) {
         // Half a voxel: at one voxel, thin opaque layers (cortical bone) alias into moire.
         plan.settings.sample_distance = 0.5 * std::min({sp.x, sp.y, sp.z});
     }
+    // What the core keeps for each volume (its tables as the kernel lays them out, the
+    // bricks): the core says, the plan reports. (The tables built here are the ones the first
+    // frame takes from the cache.)
+    plan.table_bytes = volumes_memory(plan.volumes, plan.settings).total();
     for (size_t a = 0; a < plan.volumes.size(); ++a)
         for (size_t b = a + 1; b < plan.volumes.size(); ++b)
             if (volumes_overlap(plan.volumes[a], plan.volumes[b]))
