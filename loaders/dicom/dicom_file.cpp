@@ -422,6 +422,171 @@ namespace mvr::dicom::detail {
 
 namespace {
 
+// Where a file that DCMTK could not parse ends, if it ends inside an element: DCMTK reports a
+// cut inside an element's header as a premature end of stream, but a cut inside an element's
+// value (the value length runs past the end of the file) as an invalid stream. This walks the
+// part-10 file's elements by their lengths alone (tag, VR, length; sequences and items of
+// undefined length by their delimiters, at most 32 deep), reading only the headers, and says
+// where the file ends inside an element. Empty when the walk cannot tell (no DICM preamble,
+// big endian or deflated data, something that is not an element) or the file ends between
+// elements: a file cut exactly at an element boundary reads as a complete, shorter data set,
+// and nothing in it says that more was meant to follow.
+class TruncationWalk {
+public:
+    explicit TruncationWalk(const std::string& path) : in_(path, std::ios::binary) {
+        std::error_code ec;
+        size_ = fs::file_size(path, ec);
+        if (ec || !in_) size_ = 0;
+    }
+
+    std::string run() {
+        uint8_t pre[132];
+        if (size_ < 132 || !read(0, pre, 132) || std::memcmp(pre + 128, "DICM", 4) != 0) return "";
+        uint64_t pos = 132;
+        // The meta group is explicit VR little endian; its transfer syntax says how the rest is.
+        std::string ts;
+        bool explicit_vr = true;
+        while (pos + 8 <= size_) {
+            uint8_t h[8];
+            if (!read(pos, h, 8) || u16(h) != 0x0002) break;
+            uint64_t start = pos;
+            if (!element(pos, /*end=*/0, /*explicit_vr=*/true, 0)) return found_;
+            if (u16(h + 2) == 0x0010 && pos - start < 80) {
+                char v[80] = {0};
+                uint64_t n = pos - start - 8;
+                if (read(start + 8, reinterpret_cast<uint8_t*>(v), n)) ts.assign(v, n);
+                while (!ts.empty() && (ts.back() == '\0' || ts.back() == ' ')) ts.pop_back();
+            }
+        }
+        if (ts == ts::kImplicitLittle)
+            explicit_vr = false;
+        else if (ts == "1.2.840.10008.1.2.2" || ts == "1.2.840.10008.1.2.1.99")
+            return "";  // big endian, deflated: not walked
+        while (pos < size_)
+            if (!element(pos, 0, explicit_vr, 0)) return found_;
+        return "";
+    }
+
+private:
+    static uint16_t u16(const uint8_t* b) { return static_cast<uint16_t>(b[0] | b[1] << 8); }
+    static uint32_t u32(const uint8_t* b) {
+        return static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
+               static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24;
+    }
+    static std::string tag_name(uint32_t g, uint32_t e) {
+        char b[16];
+        std::snprintf(b, sizeof b, "(%04X,%04X)", g, e);
+        return b;
+    }
+    bool read(uint64_t pos, uint8_t* out, uint64_t n) {
+        if (pos + n > size_) return false;
+        in_.clear();
+        in_.seekg(static_cast<std::streamoff>(pos));
+        in_.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(n));
+        return in_.gcount() == static_cast<std::streamsize>(n);
+    }
+    // Stops the walk: the file ends inside something (what), or the walk cannot tell (what empty).
+    bool stop(const std::string& what) {
+        found_ = what.empty() ? "" : "the file ends at byte " + std::to_string(size_) + ", " + what;
+        return false;
+    }
+    bool cut_value(uint32_t g, uint32_t e, uint64_t at, uint64_t len) {
+        return stop("inside element " + tag_name(g, e) + " at byte " + std::to_string(at) +
+                    ", whose value needs " + std::to_string(len) + " bytes");
+    }
+
+    // One element at pos (moved past it). `end`: the end of the enclosing item of defined
+    // length (0: none). False when the walk stopped.
+    bool element(uint64_t& pos, uint64_t end, bool explicit_vr, int depth) {
+        uint8_t h[12];
+        if (pos + 8 > size_) return stop("inside the header of an element at byte " + std::to_string(pos));
+        read(pos, h, 8);
+        const uint32_t g = u16(h), e = u16(h + 2);
+        if (g == 0xFFFE) return stop("");  // a delimiter where an element belongs
+        uint64_t len = 0, head = 8;
+        if (explicit_vr || g == 0x0002) {
+            const char vr[3] = {static_cast<char>(h[4]), static_cast<char>(h[5]), 0};
+            if (vr[0] < 'A' || vr[0] > 'Z' || vr[1] < 'A' || vr[1] > 'Z') return stop("");
+            static const char* kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
+                                          "SV", "UC", "UN", "UR", "UT", "UV"};
+            bool long_len = false;
+            for (const char* l : kLong) long_len = long_len || std::strcmp(vr, l) == 0;
+            if (long_len) {
+                if (pos + 12 > size_)
+                    return stop("inside the header of element " + tag_name(g, e) + " at byte " +
+                                std::to_string(pos));
+                read(pos, h, 12);
+                len = u32(h + 8);
+                head = 12;
+            } else {
+                len = u16(h + 6);
+            }
+        } else {
+            len = u32(h + 4);
+        }
+        const uint64_t value = pos + head;
+        if (len == 0xFFFFFFFFu) {  // a sequence or encapsulated pixel data, to its delimiter
+            if (depth >= 32) return stop("");
+            pos = value;
+            return items(pos, g, e, explicit_vr, depth + 1);
+        }
+        if (end && value + len > end) return stop("");  // longer than its item: not a cut
+        if (value + len > size_) return cut_value(g, e, pos, len);
+        pos = value + len;
+        return true;
+    }
+
+    // The items of a sequence (or fragments of pixel data) of undefined length, up to and
+    // past its delimiter.
+    bool items(uint64_t& pos, uint32_t sg, uint32_t se, bool explicit_vr, int depth) {
+        const bool fragments = sg == 0x7FE0 && se == 0x0010;
+        for (;;) {
+            uint8_t h[8];
+            if (pos + 8 > size_)
+                return stop("inside sequence " + tag_name(sg, se) + ", before its end");
+            read(pos, h, 8);
+            const uint32_t g = u16(h), e = u16(h + 2), len = u32(h + 4);
+            pos += 8;
+            if (g == 0xFFFE && e == 0xE0DD) return true;  // sequence delimiter
+            if (g != 0xFFFE || e != 0xE000) return stop("");
+            if (len == 0xFFFFFFFFu) {
+                if (fragments) return stop("");
+                // An item to its delimiter.
+                for (;;) {
+                    uint8_t d[4];
+                    if (pos + 4 > size_)
+                        return stop("inside an item of sequence " + tag_name(sg, se) +
+                                    ", before its end");
+                    read(pos, d, 4);
+                    if (u16(d) == 0xFFFE && u16(d + 2) == 0xE00D) {
+                        pos += 8;
+                        break;
+                    }
+                    if (!element(pos, 0, explicit_vr, depth)) return false;
+                }
+                continue;
+            }
+            if (pos + len > size_) return cut_value(sg, se, pos - 8, len);
+            if (!fragments) {
+                const uint64_t item_end = pos + len;
+                while (pos < item_end)
+                    if (!element(pos, item_end, explicit_vr, depth)) return false;
+            }
+            pos += fragments ? len : 0;
+        }
+    }
+
+    std::ifstream in_;
+    uint64_t size_ = 0;
+    std::string found_;
+};
+
+}  // namespace
+
+std::string truncation_point(const std::string& path) { return TruncationWalk(path).run(); }
+
+namespace {
+
 DcmHeader read_header_unguarded(const std::string& path) {
     DcmHeader h;
     h.path = path;
@@ -445,6 +610,8 @@ DcmHeader read_header_unguarded(const std::string& path) {
         ff.loadFile(OFFilename(path.c_str()), EXS_Unknown, EGL_noChange, 4096, ERM_autoDetect);
     if (c.bad()) {
         std::string why = c.text();
+        std::string cut = truncation_point(path);
+        if (!cut.empty()) fail(path + ": truncated DICOM file (" + cut + ")");
         if (c == EC_StreamNotifyClient || why.find("premature end") != std::string::npos)
             fail(path + ": truncated DICOM file (" + why + ")");
         fail(path + ": cannot read DICOM data (" + why + "; corrupt file?)");

@@ -75,6 +75,10 @@ Signature dicom_signature(const std::string& path);
 // Reads the header of one file (pixel data is not loaded). Throws mvr::Error naming the file
 // for a file that is not DICOM, is truncated or corrupt, or uses a syntax we cannot parse.
 DcmHeader read_header(const std::string& path);
+// Where a part-10 file ends inside an element ("the file ends at byte N, inside element
+// (gggg,eeee) ..."), from the elements' lengths alone; empty when it ends between elements or
+// the walk cannot tell. read_header uses it to call such a file truncated.
+std::string truncation_point(const std::string& path);
 
 // Inside a catch block: rethrows mvr::Error, turns std::bad_alloc and other standard
 // exceptions (DCMTK throws some on corrupt data) into mvr::Error naming `path`.

@@ -122,9 +122,14 @@ TEST(DicomCorrupt, FolderWithBadFilesLoadsTheRest) {
     std::vector<std::string> files = dicom::write_series(g, dir);
     // One slice truncated, one with flipped header bytes, a text file named .dcm, an RT
     // plan (a non-image object) and a README.
+    // The slice is cut in the middle of its pixel data, the file's last element (12 x 10
+    // int16 values): a place that does not move with the length of the generated UIDs (process
+    // id, time), as half the file's length did.
+    const size_t pixel_bytes = 12 * 10 * 2;
     {
         std::vector<uint8_t> b = read_bytes(files[4]);
-        b.resize(b.size() / 2);
+        ASSERT_GT(b.size(), pixel_bytes + 12 + 132);
+        b.resize(b.size() - pixel_bytes / 2);
         write_bytes(files[4], b);
     }
     mt::write_text(dir + "/junk.dcm", "not dicom");
@@ -132,7 +137,8 @@ TEST(DicomCorrupt, FolderWithBadFilesLoadsTheRest) {
     if (have_pydicom("rtplan.dcm")) fs::copy_file(pydicom("rtplan.dcm"), dir + "/plan.dcm");
     LoadedImage li = load_image(dir);
     std::string n = notes_of(li);
-    EXPECT_CONTAINS(n, "could not read " + files[4] + ": truncated DICOM file");
+    EXPECT_CONTAINS(n, "could not read " + files[4] + ": truncated DICOM file (the file ends at byte");
+    EXPECT_CONTAINS(n, "inside element (7FE0,0010)");
     EXPECT_CONTAINS(n, "junk.dcm: not a DICOM file");
     EXPECT_CONTAINS(n, "plan.dcm: not an image (RTPlanStorage, modality RTPLAN)");
     EXPECT_EQ(n.find("README"), std::string::npos) << n;  // ordinary non-DICOM files: quiet
@@ -147,6 +153,41 @@ TEST(DicomCorrupt, FolderWithBadFilesLoadsTheRest) {
     std::string info = dicom::describe(dir);
     EXPECT_CONTAINS(info, files[4] + ": truncated DICOM file");
     EXPECT_CONTAINS(info, "junk.dcm: not a DICOM file");
+}
+
+// A generated slice cut at every length from the DICM marker on: a cut inside an element (its
+// header or its value) is always "truncated DICOM file", never "invalid stream" (DCMTK's word
+// for a value that runs past the end of the file). A cut exactly between two elements reads as
+// a complete, shorter data set, and nothing in it says more was meant to follow: without the
+// pixel data it is "no pixel data" (or, before the SOP class, "not an image").
+TEST(DicomCorrupt, EveryCutInsideAnElementSaysTruncated) {
+    Grid g = ramp_grid(6, 5, 3);
+    std::string dir = mt::temp_dir("dicom_every_cut");
+    std::vector<std::string> files = dicom::write_series(g, dir);
+    std::vector<uint8_t> b = read_bytes(files[1]);
+    const size_t pixel_value = b.size() - 6 * 5 * 2;  // the pixel data is the last element
+    int truncated = 0, between = 0;
+    for (size_t n = 132; n < b.size(); ++n) {
+        std::string path = dir + "/cut.dcm";
+        write_bytes(path, std::vector<uint8_t>(b.begin(), b.begin() + static_cast<long>(n)));
+        std::string err = error_of(path);
+        if (err.find("truncated DICOM file") != std::string::npos) {
+            ++truncated;
+        } else {
+            // Between elements: a shorter data set, without SOP class early on.
+            ++between;
+            ASSERT_TRUE(err.find("no pixel data") != std::string::npos ||
+                        err.find("not an image (no SOP class)") != std::string::npos)
+                << "cut at " << n << ": " << err;
+            ASSERT_LE(n, pixel_value - 12) << "a cut inside the pixel data must say truncated";
+        }
+        if (n > pixel_value) {
+            ASSERT_NE(err.find("inside element (7FE0,0010)"), std::string::npos) << n << ": " << err;
+        }
+    }
+    // Most lengths cut inside an element; the boundaries are the few dozen element ends.
+    EXPECT_GT(truncated, 10 * between) << truncated << " truncated, " << between << " between";
+    EXPECT_GT(between, 0);
 }
 
 TEST(DicomCorrupt, BrokenDicomdirFallsBackToTheFolder) {

@@ -260,7 +260,8 @@ TEST(DicomRealFiles, NonImagesAndColourImagesAreRefusedClearly) {
         {"SC_rgb_rle.dcm", "colour image (SamplesPerPixel 3, RGB)"},
         {"ExplVR_BigEnd.dcm", "colour image"},
         {"MR_truncated.dcm", "truncated DICOM file"},
-        {"rtplan_truncated.dcm", "rtplan_truncated.dcm: cannot read DICOM data"},
+        // A value that runs past the end of the file: DCMTK says "invalid stream", mvr truncated.
+        {"rtplan_truncated.dcm", "rtplan_truncated.dcm: truncated DICOM file (the file ends at byte"},
         {"JPEG2000-embedded-sequence-delimiter.dcm", "JPEG 2000 frame 1: corrupt code stream"},
     };
     for (const auto& c : cases) {
