@@ -1,5 +1,6 @@
 // Format dispatch for load_image / save_image, and the byte-level helpers the format readers
 // share (size checks, byte order, streamed inflate/deflate, atomic file creation).
+#include "plugin/base/numbers.h"
 #include "loaders/image_io.h"
 
 #include <zlib.h>
@@ -217,13 +218,14 @@ std::string trim(const std::string& s) {
 }
 
 std::string format_double(double v) {
-    char buf[40];
-    // Try short forms first so headers stay readable ("0.5", not "0.50000000000000000").
+    // Try short forms first so headers stay readable ("0.5", not "0.50000000000000000"); '.'
+    // whatever the host's locale (plugin/base/numbers.h).
+    std::string s;
     for (int prec = 6; prec <= 17; ++prec) {
-        std::snprintf(buf, sizeof buf, "%.*g", prec, v);
-        if (std::strtod(buf, nullptr) == v) break;
+        s = format_g(v, prec);
+        if (strtod_c(s.c_str(), nullptr) == v) break;
     }
-    return buf;
+    return s;
 }
 
 // ---- DataReader ------------------------------------------------------------------------------
@@ -423,7 +425,7 @@ std::shared_ptr<std::vector<uint8_t>> parse_text_values(const std::vector<uint8_
         while (p < end && (std::isspace(static_cast<unsigned char>(*p)) || *p == ',')) ++p;
         if (p >= end) break;
         char* q = nullptr;
-        double v = std::strtod(p, &q);
+        double v = strtod_c(p, &q);
         if (q == p)
             fail(file + ": text data: not a number at value " + std::to_string(n + 1) + ": \"" +
                  std::string(p, std::min<size_t>(20, static_cast<size_t>(end - p))) + "\"");

@@ -7,6 +7,7 @@
 #include <set>
 #include <sstream>
 
+#include "plugin/base/numbers.h"
 #include "loaders/image_io.h"
 #include "plugin/base/error.h"
 
@@ -17,7 +18,7 @@ namespace {
 bool to_double(const std::string& s, double* v) {
     if (s.empty()) return false;
     char* end = nullptr;
-    *v = std::strtod(s.c_str(), &end);
+    *v = strtod_c(s.c_str(), &end);
     return *end == 0 && std::isfinite(*v);
 }
 

@@ -15,6 +15,7 @@
 #include <map>
 #include <sstream>
 
+#include "plugin/base/numbers.h"
 #include "loaders/image_io.h"
 #include "plugin/base/error.h"
 
@@ -112,7 +113,7 @@ std::vector<double> numbers(const MetaHeader& H, const MetaField* f, size_t coun
     std::string w;
     while (ss >> w) {
         char* end = nullptr;
-        double x = std::strtod(w.c_str(), &end);
+        double x = strtod_c(w.c_str(), &end);
         if (*end || !std::isfinite(x))
             fail_at(H.path, f->line, f->key + ": bad number \"" + w + "\"");
         v.push_back(x);
@@ -325,11 +326,11 @@ LoadedImage load_metaimage(const std::string& path, const LoadOptions& options) 
     g.data = data;
     // mvr's own fields; MetaImage has no standard rescale.
     if (const MetaField* f = H.get("mvrrescaleslope")) {
-        double x = std::strtod(f->value.c_str(), nullptr);
+        double x = strtod_c(f->value.c_str(), nullptr);
         if (std::isfinite(x) && x != 0) g.rescale_slope = x;
     }
     if (const MetaField* f = H.get("mvrrescaleintercept")) {
-        double x = std::strtod(f->value.c_str(), nullptr);
+        double x = strtod_c(f->value.c_str(), nullptr);
         if (std::isfinite(x)) g.rescale_intercept = x;
     }
     return out;

@@ -12,6 +12,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "plugin/base/numbers.h"
 #include "loaders/image_io.h"
 #include "plugin/base/error.h"
 
@@ -248,7 +249,7 @@ bool parse_int(const std::string& s, int64_t* v) {
 bool parse_num(const std::string& s, double* v) {
     if (s.empty()) return false;
     char* end = nullptr;
-    *v = std::strtod(s.c_str(), &end);
+    *v = strtod_c(s.c_str(), &end);
     return *end == 0;
 }
 

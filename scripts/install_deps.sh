@@ -6,6 +6,8 @@ set -euo pipefail
 PACKAGES=(
   # toolchain
   build-essential cmake pkg-config git
+  # de_DE.UTF-8 for the locale test (tests/base: numbers under a comma locale)
+  locales
   # rendering and VTK adapter (VTK 9.1; X only, so tests run under Xvfb)
   libvtk9-dev xvfb xauth
   # SIMD with run-time dispatch (Highway) for the CPU kernel

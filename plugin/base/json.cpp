@@ -1,5 +1,6 @@
 #include "json.h"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -221,7 +222,13 @@ private:
             while (std::isdigit(static_cast<unsigned char>(peek()))) ++pos_;
         }
         std::string text = s_.substr(start, pos_ - start);
-        double d = std::strtod(text.c_str(), nullptr);
+        // from_chars, not strtod: the decimal point is '.' whatever LC_NUMERIC a host
+        // program set (Qt applications such as ParaView take it from the environment, and
+        // strtod then reads "0.5" as 0 under de_DE).
+        double d = 0.0;
+        auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), d);
+        if (ec == std::errc::result_out_of_range) error("number out of range: " + text);
+        if (ec != std::errc() || end != text.data() + text.size()) error("malformed number");
         if (!std::isfinite(d)) error("number out of range: " + text);
         return d;
     }
@@ -320,22 +327,21 @@ void dump_string(std::string& out, const std::string& s) {
 }
 
 void dump_number(std::string& out, double d) {
+    // to_chars, not snprintf: locale independent (see number()). The shortest %g-style text
+    // (6 to 17 significant digits) that reads back as d.
     char buf[40];
+    char* end = buf;
     if (d == std::floor(d) && std::fabs(d) < 1e15) {
-        std::snprintf(buf, sizeof buf, "%.0f", d);
+        end = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::fixed, 0).ptr;
     } else {
-        std::snprintf(buf, sizeof buf, "%.17g", d);
-        // Prefer the shortest representation that round-trips.
-        for (int p = 6; p < 17; ++p) {
-            char b2[40];
-            std::snprintf(b2, sizeof b2, "%.*g", p, d);
-            if (std::strtod(b2, nullptr) == d) {
-                std::snprintf(buf, sizeof buf, "%s", b2);
-                break;
-            }
+        for (int p = 6; p <= 17; ++p) {
+            end = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::general, p).ptr;
+            double back = 0.0;
+            std::from_chars(buf, end, back);
+            if (back == d) break;
         }
     }
-    out += buf;
+    out.append(buf, end);
 }
 
 bool is_flat(const Value& v) {

@@ -1,3 +1,4 @@
+#include "plugin/base/numbers.h"
 #include "ui/cli/args.h"
 
 #include <cmath>
@@ -10,7 +11,7 @@ namespace mvr::cli {
 
 double to_double(const std::string& s, const std::string& what) {
     char* end = nullptr;
-    double v = std::strtod(s.c_str(), &end);
+    double v = strtod_c(s.c_str(), &end);
     if (s.empty() || *end || !std::isfinite(v)) fail(what + " must be a number, got \"" + s + "\"");
     return v;
 }
