@@ -34,6 +34,16 @@ find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Sanitizer build (scripts/test_sanitizers.sh): -DMVR_SANITIZE=address,undefined instruments
+# every target; UB aborts the test that meets it. The SIMD kernel's units are compiled without
+# ASan's use-after-scope checks (plugin/CMakeLists.txt): with them one unit took 284 s for one
+# Highway target, without 18 s.
+set(MVR_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined")
+if(MVR_SANITIZE)
+  add_compile_options(-fsanitize=${MVR_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=${MVR_SANITIZE})
+endif()
+
 # Every include is written from the repository root: "plugin/core/grid.h".
 include_directories(${PROJECT_SOURCE_DIR})
 
@@ -41,6 +51,13 @@ add_subdirectory(plugin)
 add_subdirectory(transfer_functions)
 add_subdirectory(loaders)
 add_subdirectory(ui)
+
+# libFuzzer targets (tests/fuzz, scripts/fuzz.sh): configure with clang-14 and
+# -DMVR_BUILD_FUZZERS=ON -DMVR_SANITIZE=fuzzer-no-link,address,undefined.
+option(MVR_BUILD_FUZZERS "Build the libFuzzer targets (clang)" OFF)
+if(MVR_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
 
 if(MVR_BUILD_TESTS)
   enable_testing()

@@ -11,5 +11,17 @@ find_library(HWY_LIBRARY hwy REQUIRED)
 find_library(HWY_CONTRIB_LIBRARY hwy_contrib REQUIRED)
 target_include_directories(mvr_core PRIVATE ${HWY_INCLUDE_DIR})
 target_link_libraries(mvr_core PUBLIC mvr_tf mvr_base Threads::Threads PRIVATE ${HWY_LIBRARY} ${HWY_CONTRIB_LIBRARY})
+if(MVR_BUILD_FUZZERS)
+  # The fuzz targets read files and never render: the kernel is linked but not run there, so
+  # it is built without instrumentation (the sanitizer stage of CI covers it).
+  set_source_files_properties(core/kernel_simd.cpp core/kernel_simd_packet.cpp core/kernel_simd_queue.cpp
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize=all)
+elseif(MVR_SANITIZE MATCHES "address")
+  # The vector path's always-inlined helpers make ASan's use-after-scope instrumentation
+  # superlinear (kernel_simd.cpp: 284 s instead of 18 s for one target); everything else
+  # ASan checks (heap, stack and global overflows, use after free, leaks) stays on.
+  set_source_files_properties(core/kernel_simd.cpp core/kernel_simd_packet.cpp core/kernel_simd_queue.cpp
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize-address-use-after-scope)
+endif()
 
 add_subdirectory(vtk)

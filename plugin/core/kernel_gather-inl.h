@@ -82,9 +82,16 @@ HWY_INLINE void fetch_pair(const uint8_t* base, size_t total_bytes, VI off, VF& 
 // One 8-byte load per lane (lanes 0, 1, 4, 5 into one vector, 2, 3, 6, 7 into the other), then
 // the even and the odd floats of each half: on AMD's Zen two 4-lane vpgatherqq cost more.
 HWY_INLINE void load_pairs(const float* base, const int32_t* off, int scale, VF& first, VF& second) {
+    // A pair is only float-aligned (voxel pairs start at any voxel): read through memcpy, not
+    // a double* (UB, and UBSan's "misaligned load"); the compiler emits the same movsd/movhpd.
+    auto pair = [&](int l) {
+        double d;
+        std::memcpy(&d, base + int64_t{scale} * off[l], sizeof d);
+        return d;
+    };
     auto two = [&](int l) {
-        return _mm_loadh_pd(_mm_load_sd(reinterpret_cast<const double*>(base + int64_t{scale} * off[l])),
-                            reinterpret_cast<const double*>(base + int64_t{scale} * off[l + 1]));
+        const double lo = pair(l), hi = pair(l + 1);
+        return _mm_loadh_pd(_mm_load_sd(&lo), &hi);
     };
     const __m256 a = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(0)), two(4), 1));
     const __m256 b = _mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(two(2)), two(6), 1));

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer (gcc, Debian's libasan and
+# libubsan): builds every target of mvr with -DMVR_SANITIZE=address,undefined in ./build-asan
+# (-O1, the viewer left out: no test runs it) and runs all tests (ctest, under xvfb-run). Any
+# report fails the run: UBSan aborts the test at the first report (-fno-sanitize-recover),
+# ASan at the first error, LeakSanitizer at exit with a leak. Leaks inside the system's
+# libraries, if any show, are listed by module in tests/sanitizers/lsan.supp. CI runs this after scripts/test.sh (.ci/run).
+# Usage: scripts/test_sanitizers.sh [extra ctest args]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install_deps.sh
+root=$(pwd)
+start=$(date +%s)
+cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O1 -DNDEBUG" \
+  -DCMAKE_C_FLAGS_RELEASE="-O1 -DNDEBUG" -DMVR_SANITIZE=address,undefined \
+  -DMVR_BUILD_VIEWER=OFF >/dev/null
+cmake --build build-asan -j"$(nproc)"
+built=$(date +%s)
+# dlclose as a no-op (tests/sanitizers/no_dlclose.c): Mesa's driver stays mapped, so what it
+# keeps allocated is reachable and named instead of an "<unknown module>" leak in every GL test.
+gcc -shared -fPIC -O2 -o build-asan/libno_dlclose.so tests/sanitizers/no_dlclose.c
+export LD_PRELOAD="$root/build-asan/libno_dlclose.so"
+export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:verify_asan_link_order=0:strict_string_checks=1:check_initialization_order=1"
+export LSAN_OPTIONS="suppressions=$root/tests/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+cd build-asan
+status=0
+xvfb-run -a -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure "$@" || status=$?
+end=$(date +%s)
+echo "test_sanitizers: build $((built - start)) s, tests $((end - built)) s"
+exit $status
