@@ -6,5 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
 bash scripts/build.sh
+# xvfb-run breaks when TMPDIR holds a space (it splits the path of its auth file, then no
+# client can open the display): give it one in /tmp.
+xauth_file=$(mktemp -p /tmp mvr-xauth.XXXXXX)
+trap 'rm -f "$xauth_file"' EXIT
 cd build
-xvfb-run -a -s "-screen 0 1280x1024x24" ctest --output-on-failure "$@"
+xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest --output-on-failure "$@"

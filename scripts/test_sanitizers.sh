@@ -23,9 +23,13 @@ export LD_PRELOAD="$root/build-asan/libno_dlclose.so"
 export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:verify_asan_link_order=0:strict_string_checks=1:check_initialization_order=1"
 export LSAN_OPTIONS="suppressions=$root/tests/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+# xvfb-run breaks when TMPDIR holds a space (it splits the path of its auth file, then no
+# client can open the display): give it one in /tmp.
+xauth_file=$(mktemp -p /tmp mvr-xauth.XXXXXX)
+trap 'rm -f "$xauth_file"' EXIT
 cd build-asan
 status=0
-xvfb-run -a -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure "$@" || status=$?
+xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure "$@" || status=$?
 end=$(date +%s)
 echo "test_sanitizers: build $((built - start)) s, tests $((end - built)) s"
 exit $status
