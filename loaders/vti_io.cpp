@@ -20,6 +20,8 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <string>
 
 #include "loaders/image_io.h"
 #include "plugin/base/error.h"
@@ -99,6 +101,67 @@ int scalar_to_vtk(ScalarType t) {
     return VTK_VOID;
 }
 
+// VTK's XML reader trusts the size words in front of each appended array: a compressed
+// array's header (block count, block size, last block size, compressed sizes) that lies made
+// it allocate 2 TB (found by fuzz_vti). Before VTK parses the file, every appended array's
+// header must fit in the file and promise no more than deflate can give from it (at most
+// 1032 bytes out per byte in).
+void check_appended_headers(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::error_code ec;
+    const uint64_t size = fs::file_size(path, ec);
+    if (!in || ec) return;  // VTK's own open reports it
+    // The XML part, up to the appended data's '_' (bounded: headers are small).
+    std::string head(static_cast<size_t>(std::min<uint64_t>(size, 1 << 20)), '\0');
+    in.read(&head[0], static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<size_t>(in.gcount()));
+    const size_t tag = head.find("<AppendedData");
+    if (tag == std::string::npos) return;
+    const size_t mark = head.find('_', head.find('>', tag));
+    if (mark == std::string::npos) return;
+    const uint64_t data = mark + 1;
+    const bool wide = head.rfind("header_type=\"UInt64\"", tag) != std::string::npos;
+    const bool compressed = head.rfind("compressor=\"", tag) != std::string::npos;
+    const uint64_t hs = wide ? 8 : 4;
+    auto word = [&](uint64_t at) {
+        uint8_t b[8] = {0};
+        in.clear();
+        in.seekg(static_cast<std::streamoff>(at));
+        in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(hs));
+        uint64_t v = 0;
+        for (uint64_t i = hs; i-- > 0;) v = v << 8 | b[i];  // little endian (VTK's default)
+        return v;
+    };
+    for (size_t at = head.find(" offset=\""); at != std::string::npos && at < tag;
+         at = head.find(" offset=\"", at + 1)) {
+        const uint64_t off = std::strtoull(head.c_str() + at + 9, nullptr, 10);
+        const uint64_t pos = data + off;
+        if (pos > size || size - pos < (compressed ? 3 : 1) * hs)
+            fail(path + ": appended array at offset " + std::to_string(off) +
+                 " starts past the end of the file (" + std::to_string(size) + " bytes)");
+        const uint64_t left = size - pos;
+        if (!compressed) {
+            if (word(pos) > left - hs)
+                fail(path + ": appended array at offset " + std::to_string(off) + " claims " +
+                     std::to_string(word(pos)) + " bytes; the file holds " +
+                     std::to_string(left - hs) + " after it");
+            continue;
+        }
+        const uint64_t blocks = word(pos), block = word(pos + hs), last = word(pos + 2 * hs);
+        if (blocks > left / hs - 3)
+            fail(path + ": appended array at offset " + std::to_string(off) + " claims " +
+                 std::to_string(blocks) + " compressed blocks; the file is too short for them");
+        const uint64_t limit = 1032 * size;
+        const uint64_t full = blocks ? blocks - 1 : 0;
+        if (block > limit || last > limit || (full && block > limit / full) ||
+            full * block + last > limit)
+            fail(path + ": appended array at offset " + std::to_string(off) +
+                 " claims more uncompressed data (" + std::to_string(blocks) + " blocks of " +
+                 std::to_string(block) + " bytes, the last " + std::to_string(last) +
+                 ") than a " + std::to_string(size) + "-byte file can hold");
+    }
+}
+
 }  // namespace
 
 LoadedImage load_vti(const std::string& path, const LoadOptions& options) {
@@ -111,6 +174,7 @@ LoadedImage load_vti(const std::string& path, const LoadOptions& options) {
     reader->AddObserver(vtkCommand::WarningEvent, cb);
     if (!reader->CanReadFile(path.c_str()))
         fail(path + ": not a VTK XML image data file (or unreadable)");
+    check_appended_headers(path);
     reader->SetFileName(path.c_str());
     reader->Update();
     vtkImageData* img = reader->GetOutput();
