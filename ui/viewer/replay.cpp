@@ -1,3 +1,4 @@
+#include "plugin/base/numbers.h"
 #include "ui/viewer/replay.h"
 
 #include <algorithm>
@@ -13,7 +14,7 @@ namespace {
 
 double number(const std::string& s, const std::string& file, int line, const char* what) {
     char* end = nullptr;
-    double v = std::strtod(s.c_str(), &end);
+    double v = strtod_c(s.c_str(), &end);
     if (s.empty() || *end)
         fail_at(file, line, std::string(what) + " must be a number, got \"" + s + "\"");
     return v;

@@ -34,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "plugin/base/numbers.h"
 #include "plugin/base/error.h"
 #include "plugin/base/json.h"
 #include "plugin/vtk/gl/gl_info.h"
@@ -610,7 +611,7 @@ void Viewer::run_command(const std::vector<std::string>& a, int line) {
         if (t < 0) error(where + "no tissue \"" + n + "\"");
         return t;
     };
-    auto num = [&](const std::string& s) { return std::strtod(s.c_str(), nullptr); };
+    auto num = [&](const std::string& s) { return strtod_c(s.c_str(), nullptr); };
     const std::string& c = a[0];
     int t = -1;
     if (c == "toggle" && need(2) && (t = tissue(a[1])) >= 0) {
