@@ -29,7 +29,10 @@ xauth_file=$(mktemp -p /tmp mvr-xauth.XXXXXX)
 trap 'rm -f "$xauth_file"' EXIT
 cd build-asan
 status=0
-xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure "$@" || status=$?
+# A failed test runs once more: LeakSanitizer's own tracer was seen to crash at exit once
+# ("Tracer caught signal 11", docs/reliability.md); a report that is real repeats.
+xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure \
+  --repeat until-pass:2 "$@" || status=$?
 end=$(date +%s)
 echo "test_sanitizers: build $((built - start)) s, tests $((end - built)) s"
 exit $status

@@ -39,6 +39,10 @@ endif()
 
 # The installed package: a VTK application outside the tree builds with find_package(mvr)
 # and renders (tests/install/find_package_test.sh).
-add_test(NAME Install.FindPackageAppBuildsAndRenders
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/find_package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-set_tests_properties(Install.FindPackageAppBuildsAndRenders PROPERTIES LABELS install TIMEOUT 600)
+# (Not in the sanitizer build: its libraries need the sanitizer runtime, which an application
+# built against the package does not link.)
+if(NOT MVR_SANITIZE)
+  add_test(NAME Install.FindPackageAppBuildsAndRenders
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/find_package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(Install.FindPackageAppBuildsAndRenders PROPERTIES LABELS install TIMEOUT 600)
+endif()
