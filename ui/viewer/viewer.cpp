@@ -25,6 +25,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -32,6 +33,7 @@
 #include <numeric>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "plugin/base/error.h"
@@ -341,7 +343,16 @@ class Viewer {
 
 bool Viewer::open_window() {
     glfwSetErrorCallback([](int, const char*) {});
-    if (!glfwInit()) {
+    // An X server started without -noreset (Xvfb under xvfb-run, as the tests run it) resets
+    // when its last client leaves and drops a connection made meanwhile: XOpenDisplay fails
+    // for a moment, longer on a busy machine. With a display named, try for up to two
+    // seconds before saying there is none (as gl_context.cpp does for `mvr render`).
+    const char* display = std::getenv("DISPLAY");
+    const int attempts = display && *display ? 20 : 1;
+    bool up = false;
+    for (int attempt = 0; attempt < attempts && !(up = glfwInit()); ++attempt)
+        if (attempt + 1 < attempts) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (!up) {
         const char* why = nullptr;
         glfwGetError(&why);
         std::fprintf(stderr,
