@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -1565,6 +1566,13 @@ int Viewer::run() {
     if (!opt_.replay.empty()) {
         try {
             replay_ = load_replay(opt_.replay);
+            // The replay owns the pointer from the first frame: until its first mouse line
+            // there is none, not the real one (where another window left it, read only while
+            // this window has the focus: which window has it depends on what else runs).
+            if (!replay_.empty()) {
+                replay_mouse_ = true;
+                replay_x_ = replay_y_ = -FLT_MAX;
+            }
         } catch (const std::exception& e) {
             std::fprintf(stderr, "mvr view: error: %s\n", e.what());
             return 1;
