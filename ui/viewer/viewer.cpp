@@ -22,9 +22,11 @@
 
 #include <algorithm>
 #include <array>
+#include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -32,6 +34,7 @@
 #include <numeric>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "plugin/base/numbers.h"
@@ -342,7 +345,16 @@ class Viewer {
 
 bool Viewer::open_window() {
     glfwSetErrorCallback([](int, const char*) {});
-    if (!glfwInit()) {
+    // An X server started without -noreset (Xvfb under xvfb-run, as the tests run it) resets
+    // when its last client leaves and drops a connection made meanwhile: XOpenDisplay fails
+    // for a moment, longer on a busy machine. With a display named, try for up to two
+    // seconds before saying there is none (as gl_context.cpp does for `mvr render`).
+    const char* display = std::getenv("DISPLAY");
+    const int attempts = display && *display ? 20 : 1;
+    bool up = false;
+    for (int attempt = 0; attempt < attempts && !(up = glfwInit()); ++attempt)
+        if (attempt + 1 < attempts) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (!up) {
         const char* why = nullptr;
         glfwGetError(&why);
         std::fprintf(stderr,
@@ -1555,6 +1567,13 @@ int Viewer::run() {
     if (!opt_.replay.empty()) {
         try {
             replay_ = load_replay(opt_.replay);
+            // The replay owns the pointer from the first frame: until its first mouse line
+            // there is none, not the real one (where another window left it, read only while
+            // this window has the focus: which window has it depends on what else runs).
+            if (!replay_.empty()) {
+                replay_mouse_ = true;
+                replay_x_ = replay_y_ = -FLT_MAX;
+            }
         } catch (const std::exception& e) {
             std::fprintf(stderr, "mvr view: error: %s\n", e.what());
             return 1;
