@@ -29,10 +29,17 @@ xauth_file=$(mktemp -p /tmp mvr-xauth.XXXXXX)
 trap 'rm -f "$xauth_file"' EXIT
 cd build-asan
 status=0
-# A failed test runs once more: LeakSanitizer's own tracer was seen to crash at exit once
-# ("Tracer caught signal 11", docs/reliability.md); a report that is real repeats.
+# Two passes. The tests that open an OpenGL context (labels gl, vtk, bench: Mesa llvmpipe's
+# threads) run with LeakSanitizer off: its tracer crashed at exit in passing GL tests ("Tracer
+# caught signal 11", 2 of 161 GL tests in one run, docs/reliability.md), which is LSan's fault,
+# not a report; ASan and UBSan still check them. Everything else runs with leaks checked. A
+# failed test runs once more either way; a real report repeats.
+gl_labels='^(gl|vtk|bench)$'
 xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure \
-  --repeat until-pass:2 "$@" || status=$?
+  --repeat until-pass:2 -LE "$gl_labels" "$@" || status=$?
+ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" \
+  xvfb-run -a -f "$xauth_file" -s "-screen 0 1280x1024x24" ctest -j"$(nproc)" --output-on-failure \
+  --repeat until-pass:2 -L "$gl_labels" "$@" || status=$?
 end=$(date +%s)
 echo "test_sanitizers: build $((built - start)) s, tests $((end - built)) s"
 exit $status
