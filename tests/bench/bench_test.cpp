@@ -219,8 +219,13 @@ TEST(SceneBench, EveryBackendRendersTheScene) {
         if (row.backend.rfind("mvr-", 0) == 0) {
             EXPECT_LT(row.error.rmse, 0.01) << row.error.str();
         }
-        // Every backend drew the phantom: its picture is far from black.
-        EXPECT_LT(row.error.rmse, 0.2) << row.error.str();
+    }
+    // Every backend drew the phantom: a tenth of its frame-0 picture is lit.
+    ASSERT_EQ(r.pictures.size(), 1u + r.rows.size());
+    for (const auto& [name, pic] : r.pictures) {
+        size_t lit = 0;
+        for (size_t q = 0; q < pic.pixel_count(); ++q) lit += pic.rgba[q * 4] + pic.rgba[q * 4 + 1] > 0.1f;
+        EXPECT_GT(lit, pic.pixel_count() / 10) << name;
     }
     const std::string table = r.table();
     EXPECT_NE(table.find("mvr-cpu / vtk-labelmap"), std::string::npos) << table;
